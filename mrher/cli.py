@@ -1,0 +1,206 @@
+"""`mrher train | eval | plot`: the command line. Bad input is one line on stderr, exit 2."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import platform
+import shlex
+import sys
+from pathlib import Path
+
+from mrher.algos import ALGOS, RELABELERS
+from mrher.config import COSMETIC_FIELDS, Config, ConfigError, field_docs
+
+TYPES = {"int": int, "float": float, "str": str}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, no usage dump
+        raise ConfigError(message)
+
+
+def _add_config_flags(p: argparse.ArgumentParser) -> None:
+    docs = field_docs()
+    for f in dataclasses.fields(Config):
+        flag = "--" + f.name.replace("_", "-")
+        helptext = docs.get(f.name, "") + f" (default: {f.default})"
+        if f.type == "bool":
+            p.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction,
+                           default=None, help=helptext)
+        else:
+            p.add_argument(flag, dest=f.name, type=_typed(f.name, TYPES[f.type]), default=None,
+                           metavar=f.type.upper(), help=helptext)
+
+
+def _typed(name: str, kind: type):
+    def parse(text: str):
+        try:
+            return kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"--{name.replace('_', '-')}: {text!r} is not a valid {kind.__name__}") from None
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def resolve(overrides: dict) -> Config:
+    """Defaults, then the named algorithm's components, then the user's overrides; validated."""
+    from mrher.envs import get_spec
+
+    algo = overrides.get("algo") or Config.algo
+    if algo not in ALGOS:
+        raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
+    values = {**ALGOS[algo], **{k: v for k, v in overrides.items() if v is not None}}
+    cfg = Config(**values)
+    spec = get_spec(cfg.env)
+    for name in ("epochs", "batch_size", "episodes_per_epoch", "updates_per_episode",
+                 "buffer_size", "hidden", "layers", "model_ensemble", "rollout_steps",
+                 "mbr_steps"):
+        given = overrides.get(name)
+        if given is not None and given <= 0:
+            raise ConfigError(f"--{name.replace('_', '-')} must be positive, got {given}")
+    for name in ("test_episodes", "subtask_test_episodes", "model_warmup_updates"):
+        if getattr(cfg, name) < 0:
+            raise ConfigError(f"--{name.replace('_', '-')} must be >= 0, got {getattr(cfg, name)}")
+    if cfg.relabel not in RELABELERS:
+        raise ConfigError(f"unknown relabel {cfg.relabel!r}; valid: {', '.join(RELABELERS)}")
+    if cfg.goal_encoding not in ("slot", "onehot"):
+        raise ConfigError(f"unknown goal-encoding {cfg.goal_encoding!r}; valid: slot, onehot")
+    for name in ("relabel_ratio", "random_eps", "sges_reach_prob"):
+        if not 0.0 <= getattr(cfg, name) <= 1.0:
+            raise ConfigError(f"--{name.replace('_', '-')} must lie in [0, 1], "
+                              f"got {getattr(cfg, name)}")
+    if cfg.decompose and spec.decomposition is None:
+        raise ConfigError(f"env {cfg.env!r} has no task decomposition; algo {algo!r} needs one")
+    if cfg.epochs == 0:
+        cfg.epochs = spec.epochs
+    return cfg
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import mujoco
+    import numpy
+    import torch
+
+    out = {"python": platform.python_version(), "torch": torch.__version__,
+           "numpy": numpy.__version__, "gymnasium": gymnasium.__version__,
+           "mujoco": mujoco.__version__}
+    try:
+        from importlib.metadata import version
+
+        out["gymnasium-robotics"] = version("gymnasium-robotics")
+        out["mrher"] = version("mrher")
+    except Exception:
+        pass
+    return out
+
+
+def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
+    from mrher import checkpoint
+    from mrher.train import Run
+
+    overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)}
+    if args.resume:
+        run_dir = Path(args.resume)
+        cfg = checkpoint.load_config(run_dir)
+        changed = [k for k, v in overrides.items()
+                   if v is not None and k not in (*COSMETIC_FIELDS, "epochs")]
+        if changed:
+            raise ConfigError(f"cannot change {', '.join(changed)} when resuming {run_dir}")
+        for k in (*COSMETIC_FIELDS, "epochs"):
+            if overrides[k] is not None:
+                if k == "epochs" and overrides[k] <= 0:
+                    raise ConfigError(f"--epochs must be positive, got {overrides[k]}")
+                setattr(cfg, k, overrides[k])
+        state = checkpoint.read(run_dir)
+        run = Run(cfg, run_dir)
+        checkpoint.restore(run, state)
+    else:
+        cfg = resolve(overrides)
+        run_dir = Path(args.out or f"runs/{cfg.algo}/{cfg.env}/seed{cfg.seed}")
+        if (run_dir / checkpoint.FILE).exists():
+            raise ConfigError(f"{run_dir} already holds a run; continue it with "
+                              f"--resume {run_dir}, or pick another --out")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "config.json").write_text(cfg.to_json() + "\n")
+        (run_dir / "command.txt").write_text("mrher " + shlex.join(argv) + "\n")
+        (run_dir / "versions.json").write_text(json.dumps(_versions(), indent=2) + "\n")
+        run = Run(cfg, run_dir)
+    run.train()
+    print(f"{cfg.algo} {cfg.env} seed {cfg.seed}: {run.epoch} epochs, {run.env_steps} env steps"
+          f" -> {run_dir / 'progress.csv'}")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from mrher import checkpoint
+    from mrher.train import TEST_SEED_OFFSET, Run
+
+    if args.episodes <= 0:
+        raise ConfigError(f"--episodes must be positive, got {args.episodes}")
+    run_dir = Path(args.run_dir)
+    cfg = checkpoint.load_config(run_dir)
+    cfg.tensorboard = cfg.progress = False
+    state = checkpoint.read(run_dir)
+    run = Run(cfg, run_dir)
+    checkpoint.restore(run, state)
+    seed = cfg.seed + TEST_SEED_OFFSET if args.seed is None else args.seed
+    run.test_env.reset(seed=seed)
+    success = run.evaluate(args.episodes)[0]
+    print(f"{cfg.algo} {cfg.env} seed {cfg.seed} epoch {run.epoch}: "
+          f"success {success:.3f} over {args.episodes} episodes (env seed {seed})")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from mrher.plot import plot_runs
+
+    out = plot_runs([Path(d) for d in args.run_dirs], Path(args.out))
+    print(f"wrote {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="mrher", description=__doc__)
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    t = sub.add_parser("train", help="train an algorithm on a task (default: MRHER on FetchPush)")
+    t.add_argument("--out", help="run directory (default: runs/ALGO/ENV/seedN)")
+    t.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    _add_config_flags(t)
+    e = sub.add_parser("eval", help="success rate of a run's saved policy")
+    e.add_argument("run_dir")
+    e.add_argument("--episodes", type=_typed("episodes", int), default=50)
+    e.add_argument("--seed", type=_typed("seed", int), default=None)
+    pl = sub.add_parser("plot", help="test success vs env steps of runs, as a PNG")
+    pl.add_argument("run_dirs", nargs="+")
+    pl.add_argument("--out", default="success.png")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from mrher.checkpoint import CheckpointError
+    from mrher.envs import UnknownEnv
+
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = build_parser().parse_args(argv)
+        if args.command is None:
+            raise ConfigError("missing command; use one of: train, eval, plot (see --help)")
+        if args.command == "train":
+            return cmd_train(args, argv)
+        if args.command == "eval":
+            return cmd_eval(args)
+        return cmd_plot(args)
+    except (ConfigError, CheckpointError, UnknownEnv) as e:
+        print(f"mrher: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mrher: interrupted; resume from the last checkpoint with --resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

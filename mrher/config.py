@@ -1,0 +1,150 @@
+"""The run configuration: one typed dataclass, the single source of truth for the CLI and files.
+
+Every field is a hyperparameter a user may override on the command line
+(`--batch-size 128`, `--relabel future`). Defaults are the paper's protocol (section 5.3) and the
+openai-baselines HER defaults that RHER and MHER also use; a named algorithm (see `algos.py`)
+sets the component fields (`relabel`, `decompose`, `random_eps`, ...).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass
+class Config:
+    # --- run -------------------------------------------------------------------------------
+    algo: str = "mrher"
+    """Named algorithm (see `mrher.algos.ALGOS`); it sets the component fields below."""
+    env: str = "FetchPush"
+    """Task short name (see `mrher.envs.ENVS`)."""
+    seed: int = 0
+    """Seeds numpy, torch and the environment (MuJoCo resets through the env's own RNG)."""
+    epochs: int = 0
+    """Epochs to train; 0 means the task's paper budget (Push 30, PickAndPlace 100, ...)."""
+    episodes_per_epoch: int = 50
+    """Training trajectories per epoch (one rollout worker)."""
+    updates_per_episode: int = 40
+    """N_batch: update iterations after each trajectory; each updates every subtask once."""
+    batch_size: int = 256
+    """Transitions per minibatch."""
+    test_episodes: int = 50
+    """Deterministic test trajectories after each epoch."""
+    subtask_test_episodes: int = 10
+    """Test trajectories per non-final subtask, acting with that subtask's policy (RHER logs)."""
+    buffer_size: int = 1_000_000
+    """Replay capacity in transitions (FIFO over whole episodes)."""
+    # --- DDPG ------------------------------------------------------------------------------
+    hidden: int = 256
+    """Hidden units per layer of actor and critic."""
+    layers: int = 3
+    """Hidden layers of actor and critic."""
+    lr_actor: float = 1e-3
+    """Adam learning rate of the actor."""
+    lr_critic: float = 1e-3
+    """Adam learning rate of the critic."""
+    gamma: float = 0.98
+    """Discount, 1 - 1/T for T = 50; targets are clipped to [-1/(1-gamma), 0]."""
+    polyak: float = 0.95
+    """Target-network averaging, applied once per trajectory after the updates."""
+    action_l2: float = 1.0
+    """L2 penalty on the actor's tanh output."""
+    noise_eps: float = 0.2
+    """Std of the Gaussian action noise during training (fraction of the action bound)."""
+    random_eps: float = -1.0
+    """Probability of a uniformly random action; -1 takes the algorithm's rate (paper 5.3)."""
+    clip_obs: float = 200.0
+    """Observations and goals are clipped to +-clip_obs before normalization."""
+    norm_eps: float = 0.01
+    """Lower bound on the normalizers' std."""
+    norm_clip: float = 5.0
+    """Normalized inputs are clipped to +-norm_clip."""
+    # --- relabeling ------------------------------------------------------------------------
+    relabel: str = ""
+    """Relabeler: none | future (HER) | mbr (MHER) | foresight (FR); empty takes the algorithm's."""
+    relabel_ratio: float = 0.8
+    """Fraction of sampled transitions whose goal is relabeled (HER future_p, k = 4)."""
+    # --- decomposition and SGES (RHER) -----------------------------------------------------
+    decompose: bool = False
+    """Decompose the task into reach/manipulate subtasks with SGES exploration (DR-SGES)."""
+    goal_encoding: str = "slot"
+    """How the subtask is given to actor and critic: slot (RHER) | onehot."""
+    stage_threshold: float = 0.03
+    """d of paper eq. 4.2: the gripper has reached the object within this distance."""
+    sges_reach_prob: float = 0.5
+    """SGES: probability of acting with the reach policy while the object is not reached."""
+    # --- dynamics models (MHER, MRHER) -----------------------------------------------------
+    model_ensemble: int = 3
+    """Members of the delta-state ensemble; predictions use the ensemble mean."""
+    model_hidden: int = 256
+    """Hidden units per layer of each dynamics model."""
+    model_layers: int = 4
+    """Hidden layers of each dynamics model."""
+    model_lr: float = 1e-3
+    """Adam learning rate of the dynamics models."""
+    model_updates_per_batch: int = 2
+    """Model updates on each sampled minibatch (paper 5.3); each trains one random member."""
+    model_warmup_updates: int = 100
+    """Model updates at batch `model_warmup_batch` after the first stored trajectory."""
+    model_warmup_batch: int = 512
+    """Batch size of the warm-up model updates."""
+    rollout_steps: int = 3
+    """n: virtual steps of FR (MBR uses `mbr_steps`)."""
+    rollout_noise: float = 0.2
+    """Gaussian noise on the rollout policy's actions."""
+    fr_next_subtask: bool = False
+    """FR rolls out with the next subtask's policy instead of the trained subtask's."""
+    mbr_steps: int = 5
+    """Horizon of MHER's model-based relabeling rollout from s_{t+1}."""
+    gcsl_alpha: float = 0.0
+    """Weight of MHER's supervised actor term alpha*||a - pi(s, g')||^2 on relabeled samples."""
+    # --- logging ---------------------------------------------------------------------------
+    progress: bool = True
+    """Show a progress bar."""
+    tensorboard: bool = True
+    """Write TensorBoard events beside progress.csv."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Config:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ConfigError(f"unknown config key(s): {', '.join(unknown)}")
+        return cls(**d)
+
+
+class ConfigError(ValueError):
+    """A bad configuration value; the CLI prints it as one line and exits with code 2."""
+
+
+# Fields that only change logging, not the numbers of a run: a resume may change them.
+COSMETIC_FIELDS = ("progress", "tensorboard")
+
+# Fields compared when a run is resumed (all of them except the cosmetic ones and `epochs`,
+# which a resume may extend).
+RESUME_FREE_FIELDS = (*COSMETIC_FIELDS, "epochs")
+
+
+def field_docs() -> dict[str, str]:
+    """The docstring under each field, for `--help` (read from this module's source)."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(Config))
+    docs: dict[str, str] = {}
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    for node, nxt in zip(body, body[1:], strict=False):
+        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr):
+            if isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str):
+                docs[node.target.id] = nxt.value.value  # type: ignore[union-attr]
+    return docs
+

@@ -1,0 +1,172 @@
+"""Goal-conditioned DDPG (openai-baselines HER settings): actor, critic, normalizers, update.
+
+One actor and one critic serve every subtask; the subtask is part of the input
+(`goal_encoding`):
+- slot (RHER): concat(o, slot_1, ..., slot_M), subtask j's normalized goal in slot j and the
+  other slots zero. With M = 2 this is RHER's concat(o, ag_slot, g_slot).
+- onehot: concat(o, g, onehot(j)).
+With one subtask both reduce to concat(o, g).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from mrher.config import Config
+from mrher.normalizer import Normalizer
+from mrher.relabel import Batch
+
+
+def mlp(inp: int, out: int, hidden: int, layers: int) -> nn.Sequential:
+    """`layers` hidden ReLU layers of `hidden` units, then a linear output."""
+    mods: list[nn.Module] = []
+    for i in range(layers):
+        mods += [nn.Linear(inp if i == 0 else hidden, hidden), nn.ReLU()]
+    mods.append(nn.Linear(hidden, out))
+    return nn.Sequential(*mods)
+
+
+class Actor(nn.Module):
+    def __init__(self, inp: int, act_dim: int, hidden: int, layers: int) -> None:
+        super().__init__()
+        self.net = mlp(inp, act_dim, hidden, layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, inp) -> actions in [-1, 1] (B, act_dim)."""
+        return torch.tanh(self.net(x))
+
+
+class Critic(nn.Module):
+    def __init__(self, inp: int, act_dim: int, hidden: int, layers: int) -> None:
+        super().__init__()
+        self.net = mlp(inp + act_dim, 1, hidden, layers)
+
+    def forward(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """(B, inp), (B, act_dim) -> Q (B, 1)."""
+        return self.net(torch.cat([x, a], dim=1))
+
+
+def _adam(params, lr: float) -> torch.optim.Adam:
+    # the fused CPU kernel does the whole step in one pass: a large share of a small update
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
+class DDPG:
+    """The learner: networks, target networks, optimizers and the input normalizers."""
+
+    def __init__(self, cfg: Config, obs_dim: int, goal_dim: int, act_dim: int,
+                 n_subtasks: int) -> None:
+        self.cfg, self.goal_dim, self.n_subtasks = cfg, goal_dim, n_subtasks
+        if cfg.goal_encoding == "slot":
+            inp = obs_dim + n_subtasks * goal_dim
+        elif cfg.goal_encoding == "onehot":
+            inp = obs_dim + goal_dim + (n_subtasks if n_subtasks > 1 else 0)
+        else:
+            raise ValueError(f"unknown goal_encoding {cfg.goal_encoding!r}; valid: slot, onehot")
+        self.o_norm = Normalizer(obs_dim, cfg.norm_eps, cfg.norm_clip)
+        self.g_norms = [Normalizer(goal_dim, cfg.norm_eps, cfg.norm_clip)
+                        for _ in range(n_subtasks)]
+        self.actor = Actor(inp, act_dim, cfg.hidden, cfg.layers)
+        self.critic = Critic(inp, act_dim, cfg.hidden, cfg.layers)
+        self.actor_target = Actor(inp, act_dim, cfg.hidden, cfg.layers)
+        self.critic_target = Critic(inp, act_dim, cfg.hidden, cfg.layers)
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
+            p.requires_grad_(False)
+        self.actor_opt = _adam(self.actor.parameters(), cfg.lr_actor)
+        self.critic_opt = _adam(self.critic.parameters(), cfg.lr_critic)
+        self.clip_return = 1.0 / (1.0 - cfg.gamma)
+
+    # --- inputs ---------------------------------------------------------------------------
+    def encode(self, obs: np.ndarray, goal: np.ndarray, j: int) -> torch.Tensor:
+        """Normalized network input for subtask j: (B, obs_dim), (B, goal_dim) -> (B, inp)."""
+        c = self.cfg.clip_obs
+        o = self.o_norm(np.clip(obs, -c, c))
+        g = self.g_norms[j](np.clip(goal, -c, c))
+        B = o.shape[0]
+        if self.cfg.goal_encoding == "slot":
+            slots = np.zeros((B, self.n_subtasks * self.goal_dim), np.float32)
+            slots[:, j * self.goal_dim:(j + 1) * self.goal_dim] = g
+            x = np.concatenate([o, slots], axis=1)
+        else:
+            parts = [o, g]
+            if self.n_subtasks > 1:
+                onehot = np.zeros((B, self.n_subtasks), np.float32)
+                onehot[:, j] = 1.0
+                parts.append(onehot)
+            x = np.concatenate(parts, axis=1)
+        return torch.from_numpy(x)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, goal: np.ndarray, j: int, target: bool = False) -> np.ndarray:
+        """Deterministic actions (B, act_dim) of subtask j's policy, as numpy."""
+        net = self.actor_target if target else self.actor
+        return net(self.encode(obs, goal, j)).numpy()
+
+    def update_normalizers(self, obs: np.ndarray, goals: list[np.ndarray]) -> None:
+        """Add observations and each subtask's (relabeled) goals to the running statistics."""
+        c = self.cfg.clip_obs
+        self.o_norm.update(np.clip(obs, -c, c))
+        for norm, g in zip(self.g_norms, goals, strict=True):
+            norm.update(np.clip(g, -c, c))
+
+    # --- learning -------------------------------------------------------------------------
+    def update(self, batch: Batch, j: int) -> dict[str, float]:
+        """One critic and one actor step on a relabeled batch of subtask j."""
+        cfg = self.cfg
+        x = self.encode(batch.obs, batch.goal, j)
+        x2 = self.encode(batch.obs2, batch.goal2, j)
+        a = torch.from_numpy(batch.actions)
+        r = torch.from_numpy(batch.reward).unsqueeze(1)
+        with torch.no_grad():
+            q2 = self.critic_target(x2, self.actor_target(x2))
+            # Fetch episodes only truncate: no done mask; returns lie in [-1/(1-gamma), 0]
+            y = (r + cfg.gamma * q2).clamp_(-self.clip_return, 0.0)
+        q = self.critic(x, a)
+        critic_loss = (q - y).pow(2).mean()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+
+        pi = self.actor(x)
+        actor_loss = -self.critic(x, pi).mean() + cfg.action_l2 * pi.pow(2).mean()
+        if cfg.gcsl_alpha > 0 and batch.relabeled.any():
+            # MHER's supervised term: imitate the real action for the relabeled goal
+            m = torch.from_numpy(batch.relabeled)
+            actor_loss = actor_loss + cfg.gcsl_alpha * (pi[m] - a[m]).pow(2).sum(1).mean()
+        # gradients for the actor only: the critic's weight gradients are not needed here
+        grads = torch.autograd.grad(actor_loss, list(self.actor.parameters()))
+        for p, g in zip(self.actor.parameters(), grads, strict=True):
+            p.grad = g
+        self.actor_opt.step()
+        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
+                "mean_q": q.mean().item()}
+
+    @torch.no_grad()
+    def update_targets(self) -> None:
+        """Polyak averaging, once per trajectory (baselines, RHER)."""
+        tau = self.cfg.polyak
+        for net, tgt in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+            torch._foreach_lerp_(list(tgt.parameters()), list(net.parameters()), 1.0 - tau)
+
+    # --- checkpointing --------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "o_norm": self.o_norm.state_dict(),
+            "g_norms": [n.state_dict() for n in self.g_norms],
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in ("actor", "critic", "actor_target", "critic_target", "actor_opt",
+                     "critic_opt"):
+            getattr(self, name).load_state_dict(state[name])
+        self.o_norm.load_state_dict(state["o_norm"])
+        for n, s in zip(self.g_norms, state["g_norms"], strict=True):
+            n.load_state_dict(s)

@@ -1,0 +1,192 @@
+"""Minibatch sampling and goal relabeling: none, future (HER), mbr (MHER), foresight (FR).
+
+A relabeler takes the transitions chosen for relabeling, (episode slot, t) index arrays, and
+returns their new goals (B, goal_dim). Everything is index arithmetic and batched model calls
+over the whole batch: there is no Python loop over transitions.
+
+Only the goal is ever virtual: the states, actions and next states that train the critic are
+the real ones, and the reward is recomputed on the real phi(s_{t+1}).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from mrher.buffer import EpisodeBuffer
+from mrher.tasks import Decomposition
+
+# policy(obs (B, obs_dim), goal (B, goal_dim), subtask j, use_target) -> actions (B, act_dim)
+PolicyFn = Callable[[np.ndarray, np.ndarray, int, bool], np.ndarray]
+# model(obs (B, obs_dim), actions (B, act_dim)) -> predicted next obs (B, obs_dim)
+ModelFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass
+class Batch:
+    """A sampled, relabeled minibatch for one subtask. Shapes are (B, dim)."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+    obs2: np.ndarray
+    goal: np.ndarray  # the subtask's goal at t (relabeled where `relabeled`)
+    goal2: np.ndarray  # the goal the target networks see at t+1
+    reward: np.ndarray  # (B,) recomputed on phi(s_{t+1}) against `goal`
+    relabeled: np.ndarray  # (B,) bool
+    stats: dict[str, float] = field(default_factory=dict)
+
+
+class Relabeler(Protocol):
+    def __call__(
+        self, buf: EpisodeBuffer, ep: np.ndarray, t: np.ndarray, goal: np.ndarray, j: int,
+        rng: np.random.Generator,
+    ) -> tuple[np.ndarray, dict[str, float]]:
+        """New goals (len(ep), goal_dim) for transitions (ep, t), whose current goals are
+        `goal`, of subtask j; plus diagnostics to log."""
+        ...
+
+
+def future_index(t: np.ndarray, T: int, rng: np.random.Generator) -> np.ndarray:
+    """A uniform later step k with t+1 <= k <= T (HER future; the k-th obs is s_k)."""
+    return t + 1 + (rng.random(t.shape) * (T - t)).astype(np.int64)
+
+
+@dataclass
+class Future:
+    """HER `future`: the goal becomes phi(s_k) of a uniformly chosen later step of the episode."""
+
+    dec: Decomposition
+
+    def __call__(self, buf, ep, t, goal, j, rng):
+        k = future_index(t, buf.T, rng)
+        return self.dec.subtasks[j].achieved(buf.obs[ep, k]), {}
+
+
+def virtual_states(start: np.ndarray, goal: np.ndarray, j: int, steps: int, policy: PolicyFn,
+                   model: ModelFn, noise: float, rng: np.random.Generator,
+                   use_target: bool) -> np.ndarray:
+    """Roll the model `steps` steps from `start` (B, obs_dim) with subtask j's policy, goal
+    `goal` and Gaussian action noise. Returns the n+1 virtual states (steps+1, B, obs_dim)."""
+    s = start
+    states = [s]
+    for _ in range(steps):
+        a = policy(s, goal, j, use_target)
+        a = np.clip(a + noise * rng.standard_normal(a.shape).astype(np.float32), -1.0, 1.0)
+        s = model(s, a)
+        states.append(s)
+    return np.stack(states)
+
+
+def reset_goals(goals: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """The goal-reset rule of eq. 4.3/4.4 on virtual achieved goals (n+1, B, goal_dim).
+
+    A predicted goal phi(s'_{k+l+1}) within `threshold` of its predecessor phi(s'_{k+l}) is
+    reset to phi(s'_k): near-duplicate goals add no diversity and dilute positive rewards.
+    Distances are between the model's predictions, before any reset. We compare the L2
+    distance with the reward threshold (the paper writes ||.||^2; against a 0.05 m threshold
+    that would reset every step, which is FR with no foresight at all).
+    Returns the reset goals and the (n, B) reset mask.
+    """
+    dist = np.linalg.norm(goals[1:] - goals[:-1], axis=-1)  # (n, B)
+    reset = dist < threshold
+    out = goals.copy()
+    out[1:][reset] = np.broadcast_to(goals[0], goals[1:].shape)[reset]
+    return out, reset
+
+
+@dataclass
+class Foresight:
+    """Foresight Relabeling (paper Algorithm "Foresight relabeling", eq. 4.4).
+
+    1. start at s_k, k uniform in [t+1, T] on the same trajectory;
+    2. roll out n steps in the model with the newest policy + noise, conditioned on the
+       transition's subtask and goal (or, with `next_subtask`, on the next subtask's policy);
+    3. reset near-duplicate goals to phi(s_k);
+    4. take one of the n+1 virtual states uniformly; its phi is the new goal.
+    """
+
+    dec: Decomposition
+    policy: PolicyFn
+    model: ModelFn
+    steps: int = 3
+    noise: float = 0.2
+    next_subtask: bool = False
+
+    def __call__(self, buf, ep, t, goal, j, rng):
+        k = future_index(t, buf.T, rng)
+        start = buf.obs[ep, k]
+        pj, pgoal = j, goal
+        if self.next_subtask and j + 1 < self.dec.n_subtasks:
+            pj = j + 1
+            pgoal = self.dec.subtasks[pj].goal(start, buf.g[ep, t])
+        states = virtual_states(start, pgoal, pj, self.steps, self.policy, self.model,
+                                self.noise, rng, use_target=False)
+        # phi of the trained subtask j, whichever policy drove the rollout
+        goals, reset = reset_goals(self.dec.subtasks[j].achieved(states),
+                                   self.dec.subtasks[j].threshold)
+        pick = rng.integers(0, self.steps + 1, size=len(ep))
+        new = goals[pick, np.arange(len(ep))]
+        return new, {"fr_reset_frac": float(reset.mean()) if reset.size else 0.0}
+
+
+@dataclass
+class ModelBased:
+    """MHER's model-based relabeling (MBR): roll out from s_{t+1} with the target policy +
+    noise for `steps` steps, no reset, and take phi of a uniformly chosen state of the n+1."""
+
+    dec: Decomposition
+    policy: PolicyFn
+    model: ModelFn
+    steps: int = 5
+    noise: float = 0.2
+
+    def __call__(self, buf, ep, t, goal, j, rng):
+        start = buf.obs[ep, t + 1]
+        states = virtual_states(start, goal, j, self.steps, self.policy, self.model,
+                                self.noise, rng, use_target=True)
+        goals = self.dec.subtasks[j].achieved(states)
+        pick = rng.integers(0, self.steps + 1, size=len(ep))
+        return goals[pick, np.arange(len(ep))], {}
+
+
+def sample_batch(buf: EpisodeBuffer, dec: Decomposition, j: int, relabeler: Relabeler | None,
+                 ratio: float, rng: np.random.Generator, ep: np.ndarray, t: np.ndarray) -> Batch:
+    """The transitions (ep, t) for subtask j, a `ratio` fraction of them relabeled.
+
+    Draw (ep, t) with `buf.sample_index`; the split lets MRHER fit its models on the batch
+    before Foresight Relabeling uses them (paper Algorithm 1).
+    """
+    sub = dec.subtasks[j]
+    obs, obs2, g = buf.obs[ep, t], buf.obs[ep, t + 1], buf.g[ep, t]
+    goal = sub.goal(obs, g).copy()
+    # the reach goal moves with the object: the target networks see the goal at t+1
+    goal2 = sub.goal(obs2, g).copy()
+    relabeled = np.zeros(len(ep), bool)
+    stats: dict[str, float] = {}
+    if relabeler is not None and ratio > 0:
+        relabeled = rng.random(len(ep)) < ratio
+        if relabeled.any():
+            new, stats = relabeler(buf, ep[relabeled], t[relabeled], goal[relabeled], j, rng)
+            goal[relabeled] = new
+            goal2[relabeled] = new
+    reward = sub.reward(sub.achieved(obs2), goal)
+    if relabeled.any():
+        stats["relabel_pos_frac"] = float((reward[relabeled] == 0).mean())
+    return Batch(obs, buf.actions[ep, t], obs2, goal, goal2, reward, relabeled, stats)
+
+
+def episode_goals(obs: np.ndarray, g: np.ndarray, dec: Decomposition, j: int, ratio: float,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Goals of subtask j for every step of one new episode, HER-future relabeled at `ratio`:
+    what the goal normalizer sees (baselines updates its stats the same way).
+    obs (T+1, obs_dim), g (T, goal_dim) -> (T, goal_dim)."""
+    T = g.shape[0]
+    sub = dec.subtasks[j]
+    t = np.arange(T)
+    goals = sub.goal(obs[:T], g).copy()
+    mask = rng.random(T) < ratio
+    goals[mask] = sub.achieved(obs[future_index(t[mask], T, rng)])
+    return goals

@@ -1,0 +1,223 @@
+"""The training loop of paper Algorithm 1: collect a trajectory with SGES, store it, then
+N_batch update iterations, each updating every subtask once (models, relabel, DDPG step).
+
+A `Run` owns everything that a checkpoint must restore: networks, optimizers, normalizers,
+replay buffer, dynamics models and every RNG. A checkpoint is written after each epoch, so a
+killed run loses at most the epoch in flight, and a resumed run continues bit for bit.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from mrher import checkpoint
+from mrher.algos import uses_model
+from mrher.buffer import EpisodeBuffer
+from mrher.config import Config
+from mrher.ddpg import DDPG
+from mrher.dynamics import DynamicsEnsemble
+from mrher.envs import decomposition_for, get_spec, make_env
+from mrher.explore import explore_action, test_action
+from mrher.logger import EpochLogger
+from mrher.relabel import Foresight, Future, ModelBased, episode_goals, sample_batch
+
+TEST_SEED_OFFSET = 10_000  # the test env draws its own goals, apart from training
+
+
+class Run:
+    def __init__(self, cfg: Config, run_dir: Path) -> None:
+        torch.set_num_threads(1)  # reproducible, and faster for these small matrices
+        torch.manual_seed(cfg.seed)
+        self.cfg, self.run_dir = cfg, run_dir
+        self.spec = get_spec(cfg.env)
+        self.env, self.test_env = make_env(cfg.env), make_env(cfg.env)
+        self.dec = decomposition_for(cfg.env, self.env, cfg.decompose, cfg.stage_threshold)
+        space = self.env.observation_space
+        self.obs_dim = space["observation"].shape[0]
+        self.goal_dim = space["desired_goal"].shape[0]
+        self.act_dim = self.env.action_space.shape[0]
+        self.T = self.env.spec.max_episode_steps
+        M = self.dec.n_subtasks
+        self.buffer = EpisodeBuffer(cfg.buffer_size, self.T, self.obs_dim, self.goal_dim,
+                                    self.act_dim)
+        self.agent = DDPG(cfg, self.obs_dim, self.goal_dim, self.act_dim, M)
+        self.model = None
+        if uses_model(cfg.relabel):
+            self.model = DynamicsEnsemble(self.obs_dim, self.act_dim, cfg.model_ensemble,
+                                          cfg.model_hidden, cfg.model_layers, cfg.model_lr,
+                                          cfg.norm_eps, cfg.norm_clip)
+        self.relabeler = self._relabeler()
+        self.rng = np.random.default_rng(cfg.seed)
+        self.env.reset(seed=cfg.seed)  # seeds the env RNG; every episode resets again
+        self.test_env.reset(seed=cfg.seed + TEST_SEED_OFFSET)
+        self.epoch, self.env_steps, self.wall_s = 0, 0, 0.0
+
+    def _relabeler(self):
+        cfg = self.cfg
+        if cfg.relabel == "none":
+            return None
+        if cfg.relabel == "future":
+            return Future(self.dec)
+        policy, model = self.agent.act, self.model.predict
+        if cfg.relabel == "foresight":
+            return Foresight(self.dec, policy, model, cfg.rollout_steps, cfg.rollout_noise,
+                             cfg.fr_next_subtask)
+        return ModelBased(self.dec, policy, model, cfg.mbr_steps, cfg.rollout_noise)
+
+    @property
+    def epochs(self) -> int:
+        return self.cfg.epochs or self.spec.epochs
+
+    # --- experience -----------------------------------------------------------------------
+    def collect_episode(self) -> tuple[dict[str, np.ndarray], float, np.ndarray]:
+        """One training trajectory with SGES. Returns the episode, its final success and the
+        number of steps spent in each stage."""
+        cfg, dec = self.cfg, self.dec
+        od, _ = self.env.reset()
+        obs = np.empty((self.T + 1, self.obs_dim), np.float32)
+        ag = np.empty((self.T + 1, self.goal_dim), np.float32)
+        acts = np.empty((self.T, self.act_dim), np.float32)
+        g = np.empty((self.T, self.goal_dim), np.float32)
+        stages = np.zeros(dec.n_stages)
+        info: dict = {}
+        for t in range(self.T):
+            obs[t], ag[t], g[t] = od["observation"], od["achieved_goal"], od["desired_goal"]
+            stages[dec.stage(obs[t])] += 1
+            acts[t], _ = explore_action(self.agent, dec, obs[t], g[t], self.rng, cfg.noise_eps,
+                                        cfg.random_eps, cfg.sges_reach_prob)
+            od, _, _, _, info = self.env.step(acts[t])
+        obs[self.T], ag[self.T] = od["observation"], od["achieved_goal"]
+        self.env_steps += self.T
+        return dict(obs=obs, ag=ag, g=g, actions=acts), float(info["is_success"]), stages
+
+    def store(self, ep: dict[str, np.ndarray]) -> None:
+        self.buffer.store(ep["obs"], ep["ag"], ep["g"], ep["actions"])
+        ratio = self.cfg.relabel_ratio if self.cfg.relabel != "none" else 0.0
+        goals = [episode_goals(ep["obs"], ep["g"], self.dec, j, ratio, self.rng)
+                 for j in range(self.dec.n_subtasks)]
+        self.agent.update_normalizers(ep["obs"][: self.T], goals)
+        if self.model is not None:
+            self.model.update_normalizers(ep["obs"][:-1], ep["obs"][1:])
+
+    # --- learning -------------------------------------------------------------------------
+    def train_models(self, ep: np.ndarray, t: np.ndarray, updates: int) -> list[float]:
+        b = self.buffer
+        obs, acts, obs2 = b.obs[ep, t], b.actions[ep, t], b.obs[ep, t + 1]
+        return [self.model.train_step(obs, acts, obs2, self.rng) for _ in range(updates)]
+
+    def update(self, log: dict[str, list[float]]) -> None:
+        """N_batch iterations; each updates every subtask once (paper Algorithm 1)."""
+        cfg = self.cfg
+        for _ in range(cfg.updates_per_episode):
+            for j in range(self.dec.n_subtasks):
+                ep, t = self.buffer.sample_index(self.rng, cfg.batch_size)
+                if self.model is not None:
+                    log["model_loss"] += self.train_models(ep, t, cfg.model_updates_per_batch)
+                batch = sample_batch(self.buffer, self.dec, j, self.relabeler,
+                                     cfg.relabel_ratio, self.rng, ep, t)
+                info = self.agent.update(batch, j)
+                suffix = "" if j == self.dec.n_subtasks - 1 else f"_{self.dec.subtasks[j].name}"
+                for k, v in (*info.items(), *batch.stats.items()):
+                    log[k + suffix].append(v)
+        self.agent.update_targets()
+
+    # --- evaluation -----------------------------------------------------------------------
+    def evaluate(self, episodes: int, j: int | None = None) -> tuple[float, np.ndarray,
+                                                                      np.ndarray]:
+        """Success rate of subtask j's deterministic policy (default: the task), and the
+        real test trajectories (obs (E, T+1, d), actions (E, T, a)) for model diagnostics."""
+        dec = self.dec
+        sub = dec.subtasks[-1 if j is None else j]
+        obs = np.empty((episodes, self.T + 1, self.obs_dim), np.float32)
+        acts = np.empty((episodes, self.T, self.act_dim), np.float32)
+        wins = 0.0
+        for e in range(episodes):
+            od, _ = self.test_env.reset()
+            for t in range(self.T):
+                obs[e, t] = od["observation"]
+                acts[e, t] = test_action(self.agent, dec, obs[e, t], od["desired_goal"], j)
+                od, _, _, _, info = self.test_env.step(acts[e, t])
+            obs[e, self.T] = od["observation"]
+            if j is None:
+                wins += float(info["is_success"])
+            else:
+                o = od["observation"]
+                wins += float(sub.reward(sub.achieved(o), sub.goal(o, od["desired_goal"])) == 0)
+        return wins / max(episodes, 1), obs, acts
+
+    # --- the loop -------------------------------------------------------------------------
+    def columns(self) -> list[str]:
+        cols = ["epoch", "env_steps", "test_success", "train_success", "critic_loss",
+                "actor_loss", "mean_q", "wall_s", "updates_per_s"]
+        for sub in self.dec.subtasks[:-1]:
+            cols += [f"test_success_{sub.name}", f"mean_q_{sub.name}",
+                     f"critic_loss_{sub.name}"]
+        if self.dec.n_subtasks > 1:
+            cols += [f"stage_frac_{i}" for i in range(self.dec.n_stages)]
+        if self.cfg.relabel != "none":
+            cols.append("relabel_pos_frac")
+        if self.model is not None:
+            cols += ["model_loss", "model_err_1step", "model_err_nstep"]
+        if self.cfg.relabel == "foresight":
+            cols.append("fr_reset_frac")
+        return cols
+
+    def train(self) -> None:
+        cfg = self.cfg
+        logger = EpochLogger(self.run_dir, self.columns(), cfg.tensorboard, self.epoch)
+        total = self.epochs * cfg.episodes_per_epoch
+        bar = tqdm(total=total, initial=self.epoch * cfg.episodes_per_epoch,
+                   disable=not cfg.progress, desc=f"{cfg.algo} {cfg.env} s{cfg.seed}",
+                   unit="traj", dynamic_ncols=True)
+        try:
+            while self.epoch < self.epochs:
+                row = self.train_epoch(bar)
+                logger.write(row)
+                checkpoint.save(self)
+                bar.set_postfix(test=f"{row['test_success']:.2f}", steps=self.env_steps)
+        finally:
+            bar.close()
+            logger.close()
+
+    def train_epoch(self, bar: tqdm) -> dict[str, float]:
+        cfg = self.cfg
+        start = time.perf_counter()
+        log: dict[str, list[float]] = defaultdict(list)
+        stages = np.zeros(self.dec.n_stages)
+        update_s, n_updates = 0.0, 0
+        for _ in range(cfg.episodes_per_epoch):
+            ep, success, st = self.collect_episode()
+            log["train_success"].append(success)
+            stages += st
+            self.store(ep)
+            if self.model is not None and self.buffer.n_stored == 1:
+                e, t = self.buffer.sample_index(self.rng, cfg.model_warmup_batch)
+                self.train_models(e, t, cfg.model_warmup_updates)
+            u0 = time.perf_counter()
+            self.update(log)
+            update_s += time.perf_counter() - u0
+            n_updates += cfg.updates_per_episode * self.dec.n_subtasks
+            bar.update(1)
+        self.epoch += 1
+        row: dict[str, float] = {"epoch": self.epoch, "env_steps": self.env_steps}
+        row["test_success"], obs, acts = self.evaluate(cfg.test_episodes)
+        for j, sub in enumerate(self.dec.subtasks[:-1]):
+            row[f"test_success_{sub.name}"] = self.evaluate(cfg.subtask_test_episodes, j)[0]
+        for k, v in log.items():
+            row[k] = float(np.mean(v))
+        if self.dec.n_subtasks > 1:
+            for i, frac in enumerate(stages / stages.sum()):
+                row[f"stage_frac_{i}"] = float(frac)
+        if self.model is not None and len(obs):
+            row["model_err_1step"], row["model_err_nstep"] = self.model.rollout_error(
+                obs, acts, self.spec.achieved, cfg.rollout_steps)
+        self.wall_s += time.perf_counter() - start
+        row["wall_s"] = round(self.wall_s, 2)
+        row["updates_per_s"] = round(n_updates / max(update_s, 1e-9), 1)
+        return row

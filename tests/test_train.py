@@ -1,0 +1,113 @@
+"""Whole runs through the CLI: determinism, exact resume, SIGKILL recovery, checkpoint errors."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import TINY
+
+from mrher.algos import ALGOS
+from mrher.cli import main
+
+WALL = ("wall_s", "updates_per_s")  # wall-clock columns, the only ones allowed to differ
+
+
+def rows(run_dir: Path) -> list[dict[str, str]]:
+    with open(run_dir / "progress.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in WALL} for r in csv.DictReader(f)]
+
+
+def train(out: Path, *extra: str) -> None:
+    assert main(["train", "--out", str(out), *TINY, *extra]) == 0
+
+
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_every_algorithm_runs_and_logs(tmp_path, algo):
+    env = "FetchReach" if algo in ("ddpg", "her", "mher", "ddpg-fr") else "FetchPush"
+    train(tmp_path / algo, "--algo", algo, "--env", env, "--epochs", "1")
+    (row,) = rows(tmp_path / algo)
+    assert row["epoch"] == "1" and row["env_steps"] == "100"
+    for col in ("test_success", "train_success", "critic_loss", "actor_loss", "mean_q"):
+        assert row[col] not in ("", "nan")
+    assert (tmp_path / algo / "config.json").exists()
+    assert (tmp_path / algo / "command.txt").read_text().startswith("mrher train")
+
+
+def test_same_seed_same_numbers(tmp_path):
+    for name in ("a", "b"):
+        train(tmp_path / name, "--algo", "mrher", "--env", "FetchPush", "--epochs", "2")
+    assert rows(tmp_path / "a") == rows(tmp_path / "b")
+    train(tmp_path / "c", "--algo", "mrher", "--env", "FetchPush", "--epochs", "2", "--seed", "1")
+    assert rows(tmp_path / "a") != rows(tmp_path / "c")
+
+
+@pytest.mark.parametrize("algo,env", [("her", "FetchReach"), ("mrher", "FetchPush")])
+def test_resume_equals_uninterrupted(tmp_path, algo, env):
+    train(tmp_path / "straight", "--algo", algo, "--env", env, "--epochs", "2")
+    train(tmp_path / "resumed", "--algo", algo, "--env", env, "--epochs", "1")
+    assert main(["train", "--resume", str(tmp_path / "resumed"), "--epochs", "2"]) == 0
+    assert rows(tmp_path / "resumed") == rows(tmp_path / "straight")
+    assert len(rows(tmp_path / "straight")) == 2
+
+
+def test_sigkill_mid_epoch_loses_at_most_that_epoch(tmp_path):
+    straight, killed = tmp_path / "straight", tmp_path / "killed"
+    args = ["--algo", "her", "--env", "FetchReach", "--epochs", "3"]
+    train(straight, *args)
+    cmd = [sys.executable, "-m", "mrher.cli", "train", "--out", str(killed), *TINY, *args,
+           "--episodes-per-epoch", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # kill once the first epoch is checkpointed, while the second is in flight
+    deadline = time.time() + 120
+    while not (killed / "checkpoint.pt").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert (killed / "checkpoint.pt").exists()
+    assert main(["train", "--resume", str(killed)]) == 0
+    assert rows(killed) == rows(straight)
+
+
+def test_corrupt_checkpoint_is_a_clear_error(tmp_path, capsys):
+    run = tmp_path / "run"
+    train(run, "--algo", "her", "--env", "FetchReach", "--epochs", "1")
+    data = (run / "checkpoint.pt").read_bytes()
+    (run / "checkpoint.pt").write_bytes(data[: len(data) // 2])
+    assert main(["train", "--resume", str(run), "--epochs", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mrher: error: checkpoint") and "corrupt" in err
+    assert len(err.splitlines()) == 1
+
+
+def test_mismatched_checkpoint_is_a_clear_error(tmp_path, capsys):
+    run = tmp_path / "run"
+    train(run, "--algo", "her", "--env", "FetchReach", "--epochs", "1")
+    cfg = (run / "config.json").read_text().replace('"batch_size": 16', '"batch_size": 32')
+    (run / "config.json").write_text(cfg)
+    assert main(["train", "--resume", str(run), "--epochs", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "does not match" in err and "batch_size=16" in err
+
+
+def test_existing_run_is_not_overwritten(tmp_path, capsys):
+    run = tmp_path / "run"
+    train(run, "--algo", "her", "--env", "FetchReach", "--epochs", "1")
+    assert main(["train", "--out", str(run), *TINY, "--algo", "her", "--env", "FetchReach"]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_eval_and_plot(tmp_path, capsys):
+    run = tmp_path / "run"
+    train(run, "--algo", "her", "--env", "FetchReach", "--epochs", "1")
+    assert main(["eval", str(run), "--episodes", "3"]) == 0
+    assert "success" in capsys.readouterr().out
+    out = tmp_path / "curve.png"
+    assert main(["plot", str(run), "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
