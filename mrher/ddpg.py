@@ -23,7 +23,8 @@ def mlp(inp: int, out: int, hidden: int, layers: int) -> nn.Sequential:
     """`layers` hidden ReLU layers of `hidden` units, then a linear output."""
     mods: list[nn.Module] = []
     for i in range(layers):
-        mods += [nn.Linear(inp if i == 0 else hidden, hidden), nn.ReLU()]
+        # in place: one memory pass less per layer; autograd keeps the output it needs
+        mods += [nn.Linear(inp if i == 0 else hidden, hidden), nn.ReLU(inplace=True)]
     mods.append(nn.Linear(hidden, out))
     return nn.Sequential(*mods)
 
@@ -132,15 +133,16 @@ class DDPG:
         self.critic_opt.step()
 
         pi = self.actor(x)
+        # the actor step needs no critic weight gradients: freeze the critic while it runs
+        self.critic.requires_grad_(False)
         actor_loss = -self.critic(x, pi).mean() + cfg.action_l2 * pi.pow(2).mean()
         if cfg.gcsl_alpha > 0 and batch.relabeled.any():
             # MHER's supervised term: imitate the real action for the relabeled goal
             m = torch.from_numpy(batch.relabeled)
             actor_loss = actor_loss + cfg.gcsl_alpha * (pi[m] - a[m]).pow(2).sum(1).mean()
-        # gradients for the actor only: the critic's weight gradients are not needed here
-        grads = torch.autograd.grad(actor_loss, list(self.actor.parameters()))
-        for p, g in zip(self.actor.parameters(), grads, strict=True):
-            p.grad = g
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.critic.requires_grad_(True)
         self.actor_opt.step()
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
                 "mean_q": q.mean().item()}

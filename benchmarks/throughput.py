@@ -1,0 +1,208 @@
+"""Throughput benchmark, one process, one torch thread.
+
+(a) one DDPG update at batch 256 (FetchPush shapes) against (b) the matrix multiplies that
+    update needs, same shapes, same thread: `update_vs_matmul`.
+(c) wall time of one training epoch (50 trajectories x 50 steps, 40 updates of batch 256 after
+    each) of our `her` against Stable-Baselines3 DDPG + HerReplayBuffer at the same settings
+    (FetchPush-v4, 3x256 networks, future k=4): `epoch_vs_sb3`. Evaluation is left out of both.
+(d) one MRHER update iteration for one subtask (2 model updates + Foresight Relabeling + policy
+    update) against one plain HER update (sampling + relabeling + policy update):
+    `mrher_vs_her_iteration`.
+
+    python benchmarks/throughput.py [--quick]      # needs the bench extra: pip install -e .[bench]
+
+Writes results/benchmarks/throughput.json and throughput.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mrher.cli import resolve
+from mrher.relabel import sample_batch
+from mrher.train import Run
+
+B, H = 256, 256
+
+
+def best_ms(fn, repeats: int, inner: int) -> float:
+    """Best mean over `repeats` timings of `inner` calls (ms): the least disturbed estimate."""
+    for _ in range(max(2, inner // 5)):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        times.append((time.perf_counter() - t) / inner * 1e3)
+    return min(times)
+
+
+def update_matmuls(inp: int, act: int, layers: int = 3) -> list[tuple[int, int, int]]:
+    """(m, k, n) of every matrix multiply in one DDPG update with 3x256 networks:
+    target actor and critic forward; critic forward, weight and input gradients; actor forward,
+    critic forward on pi, input gradients back through the critic, actor weight and input
+    gradients (the first layer needs no input gradient, except the critic's action input)."""
+    a_dims = [inp] + [H] * layers + [act]
+    c_dims = [inp + act] + [H] * layers + [1]
+
+    def fwd(d):
+        return [(B, i, o) for i, o in zip(d[:-1], d[1:], strict=True)]
+
+    def dW(d):
+        return [(o, B, i) for i, o in zip(d[:-1], d[1:], strict=True)]
+
+    def dX(d, first):
+        pairs = list(zip(d[:-1], d[1:], strict=True))
+        return [(B, o, i) for n, (i, o) in enumerate(pairs) if n > 0 or first]
+
+    return (fwd(a_dims) + fwd(c_dims)
+            + fwd(c_dims) + dW(c_dims) + dX(c_dims, False)
+            + fwd(a_dims) + fwd(c_dims) + dX(c_dims, True) + dW(a_dims) + dX(a_dims, False))
+
+
+def tiny_run(algo: str, out: Path, **over) -> Run:
+    cfg = resolve({"algo": algo, "env": "FetchPush", "seed": 0, "progress": False,
+                   "tensorboard": False, **over})
+    out.mkdir(parents=True, exist_ok=True)
+    return Run(cfg, out)
+
+
+def fill(run: Run, episodes: int) -> None:
+    for _ in range(episodes):
+        ep, _, _ = run.collect_episode()
+        run.store(ep)
+
+
+def bench_update(tmp: Path, quick: bool) -> dict:
+    run = tiny_run("her", tmp / "her")
+    fill(run, 20)
+    rng = np.random.default_rng(0)
+    ep, t = run.buffer.sample_index(rng, B)
+    batch = sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t)
+    inp = run.agent.actor.net[0].in_features
+    mats = [(torch.randn(m, k), torch.randn(k, n))
+            for m, k, n in update_matmuls(inp, run.act_dim)]
+
+    def matmuls():
+        for a, b in mats:
+            torch.mm(a, b)
+
+    reps, inner = (3, 30) if quick else (7, 100)
+    upd = best_ms(lambda: run.agent.update(batch, 0), reps, inner)
+    mm = best_ms(matmuls, reps, inner)
+    return {"update_ms": upd, "matmul_ms": mm, "n_matmuls": len(mats),
+            "update_vs_matmul": upd / mm}
+
+
+def bench_iteration(tmp: Path, quick: bool) -> dict:
+    """One update iteration for one subtask: sample + (models) + relabel + DDPG step."""
+    out = {}
+    for algo in ("her", "mrher"):
+        run = tiny_run(algo, tmp / f"it-{algo}")
+        fill(run, 20)
+        j = run.dec.n_subtasks - 1
+
+        def iteration(run=run, j=j):
+            ep, t = run.buffer.sample_index(run.rng, B)
+            if run.model is not None:
+                run.train_models(ep, t, run.cfg.model_updates_per_batch)
+            b = sample_batch(run.buffer, run.dec, j, run.relabeler, 0.8, run.rng, ep, t)
+            run.agent.update(b, j)
+
+        out[f"{algo}_iteration_ms"] = best_ms(iteration, 3, 10 if quick else 40)
+    out["mrher_vs_her_iteration"] = out["mrher_iteration_ms"] / out["her_iteration_ms"]
+    return out
+
+
+def bench_epoch_ours(tmp: Path, episodes: int) -> float:
+    run = tiny_run("her", tmp / "epoch", test_episodes=0, episodes_per_epoch=episodes)
+    fill(run, 2)  # like SB3's learning_starts: the buffer holds data before timing
+
+    class NoBar:
+        def update(self, n):
+            pass
+
+    t = time.perf_counter()
+    run.train_epoch(NoBar())
+    return time.perf_counter() - t
+
+
+def bench_epoch_sb3(episodes: int) -> float:
+    import contextlib
+    import io
+
+    import gymnasium as gym
+    from stable_baselines3 import DDPG, HerReplayBuffer
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        import gymnasium_robotics
+    gym.register_envs(gymnasium_robotics)
+    env = gym.make("FetchPush-v4")
+    model = DDPG(
+        "MultiInputPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=100,
+        batch_size=B, tau=0.05, gamma=0.98, train_freq=(1, "episode"), gradient_steps=40,
+        action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+        policy_kwargs=dict(net_arch=[H, H, H]), device="cpu", seed=0, verbose=0)
+    model.learn(total_timesteps=100)  # fill learning_starts, build everything
+    t = time.perf_counter()
+    model.learn(total_timesteps=50 * episodes, reset_num_timesteps=False)
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--quick", action="store_true", help="fewer repeats, 10-trajectory epochs")
+    p.add_argument("--out", default="results/benchmarks")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        res = {"torch_threads": torch.get_num_threads(), "cpu": platform.processor() or
+               platform.machine(), "quick": args.quick}
+        res.update(bench_update(tmp, args.quick))
+        res.update(bench_iteration(tmp, args.quick))
+        episodes = 10 if args.quick else 50
+        res["epoch_trajectories"] = episodes
+        res["ours_epoch_s"] = bench_epoch_ours(tmp, episodes)
+        res["sb3_epoch_s"] = bench_epoch_sb3(episodes)
+        res["epoch_vs_sb3"] = res["ours_epoch_s"] / res["sb3_epoch_s"]
+    import stable_baselines3
+
+    res["versions"] = {"torch": torch.__version__, "stable-baselines3": stable_baselines3.__version__,
+                       "numpy": np.__version__}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "throughput.json").write_text(json.dumps(res, indent=2) + "\n")
+    md = [
+        "# Throughput (one process, one torch thread)", "",
+        "Made by `python benchmarks/throughput.py`; numbers from one run on this machine.", "",
+        "| measure | value |", "|---|---|",
+        f"| one DDPG update, batch 256 | {res['update_ms']:.2f} ms |",
+        f"| its {res['n_matmuls']} matrix multiplies alone | {res['matmul_ms']:.2f} ms |",
+        f"| **update_vs_matmul** (target <= 1.3) | **{res['update_vs_matmul']:.2f}** |",
+        f"| HER update iteration (sample + relabel + update) | {res['her_iteration_ms']:.2f} ms |",
+        f"| MRHER update iteration (+ 2 model updates + FR) | {res['mrher_iteration_ms']:.2f} ms |",
+        f"| **mrher_vs_her_iteration** | **{res['mrher_vs_her_iteration']:.2f}** |",
+        f"| our `her` epoch ({episodes} trajectories, no eval) | {res['ours_epoch_s']:.1f} s |",
+        f"| SB3 DDPG + HerReplayBuffer, same settings | {res['sb3_epoch_s']:.1f} s |",
+        f"| **epoch_vs_sb3** (target <= 0.6) | **{res['epoch_vs_sb3']:.2f}** |",
+    ]
+    (out / "throughput.md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()
