@@ -98,6 +98,20 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def _lock(run_dir: Path):
+    """An exclusive lock on the run directory for this process's lifetime (released by the
+    OS even on SIGKILL): the same run never trains twice at once."""
+    import fcntl
+
+    f = open(run_dir / ".lock", "w")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise ConfigError(f"{run_dir} is being trained by another process") from None
+    return f
+
+
 def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
     from mrher import checkpoint
     from mrher.train import Run
@@ -106,6 +120,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
     if args.resume:
         run_dir = Path(args.resume)
         cfg = checkpoint.load_config(run_dir)
+        lock = _lock(run_dir)
         changed = [k for k, v in overrides.items()
                    if v is not None and k not in (*COSMETIC_FIELDS, "epochs")]
         if changed:
@@ -121,6 +136,8 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
     else:
         cfg = resolve(overrides)
         run_dir = Path(args.out or f"runs/{cfg.algo}/{cfg.env}/seed{cfg.seed}")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        lock = _lock(run_dir)
         if (run_dir / checkpoint.FILE).exists():
             raise ConfigError(f"{run_dir} already holds a run; continue it with "
                               f"--resume {run_dir}, or pick another --out")
@@ -130,6 +147,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         (run_dir / "versions.json").write_text(json.dumps(_versions(), indent=2) + "\n")
         run = Run(cfg, run_dir)
     run.train()
+    lock.close()
     print(f"{cfg.algo} {cfg.env} seed {cfg.seed}: {run.epoch} epochs, {run.env_steps} env steps"
           f" -> {run_dir / 'progress.csv'}")
     return 0
@@ -156,11 +174,84 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
+    """Run directories give one curve each; a results root gives the per-env sweep figures."""
     from mrher.plot import plot_runs
 
-    out = plot_runs([Path(d) for d in args.run_dirs], Path(args.out))
-    print(f"wrote {out}")
+    dirs = [Path(d) for d in args.run_dirs]
+    for d in dirs:
+        if not d.is_dir():
+            raise ConfigError(f"{d} is not a directory")
+    if all((d / "progress.csv").exists() for d in dirs):
+        print(f"wrote {plot_runs(dirs, Path(args.out or 'success.png'))}")
+        return 0
+    from mrher.bench.figures import plot_root
+
+    for d in dirs:
+        for path in plot_root(d, Path(args.out or d / "figures")):
+            print(f"wrote {path}")
     return 0
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    from mrher.bench import specs
+    from mrher.bench.table import load, markdown, missing_cells
+
+    root = Path(args.results_dir)
+    if args.window < 1:
+        raise ConfigError(f"--window must be >= 1, got {args.window}")
+    curves = load(root)
+    if not curves:
+        raise ConfigError(f"no <algo>/<env>/seed*/progress.csv under {root}")
+    table = markdown(curves, args.window)
+    print(table)
+    if args.out:
+        # rough one-core minutes per epoch where nothing was measured yet (FetchPush, 2 cores)
+        default = {"her": 40.0, "rher": 70.0, "mrher": 140.0, "iher": 120.0, "mher": 100.0}
+        missing = missing_cells(root, specs.spec("table1"), default)
+        text = [
+            "# Table 1: env steps to 0.9 / 0.95 mean test success", "",
+            f"Made by `mrher table {root} --out {args.out}` from the committed CSVs. Cells: point "
+            "estimate [95% percentile-bootstrap CI over seeds]; smoothed = trailing moving "
+            f"average over {args.window} epochs. The paper's numbers are on the v1 tasks.", "",
+            table, "", "## Cells still missing (the `table1` sweep)", "",
+            *([f"- {m}" for m in missing] or ["- none"]), ""]
+        Path(args.out).write_text("\n".join(text))
+        print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from mrher.bench import specs, sweep
+
+    if args.spec not in specs.SPECS:
+        raise ConfigError(f"unknown sweep {args.spec!r}; valid: {', '.join(specs.SPECS)}")
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
+    seeds = specs.SEEDS
+    if args.seeds:
+        try:
+            seeds = tuple(int(s) for s in args.seeds.split(","))
+        except ValueError:
+            raise ConfigError(f"--seeds: {args.seeds!r} is not a comma-separated list of "
+                              "integers") from None
+    jobs = specs.spec(args.spec, seeds)
+    root = Path(args.root)
+
+    def report(job, what):
+        print(f"{job.label} {job.env} seed {job.seed}: {what}", flush=True)
+
+    if args.dry_run:
+        for job in jobs:
+            state = "complete" if sweep.is_complete(job.run_dir(root)) else "to run"
+            print(f"{job.label} {job.env} seed {job.seed}: {state} -> {job.run_dir(root)}")
+        return 0
+    if args.ray:
+        results = sweep.run_ray(jobs, root, args.ray, args.jobs, report)
+    else:
+        results = sweep.run_local(jobs, root, args.jobs, report)
+    failed = [j for j, what in results if what.startswith("failed")]
+    print(f"{len(results) - len(failed)} of {len(results)} runs done")
+    return 1 if failed else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -174,9 +265,22 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("run_dir")
     e.add_argument("--episodes", type=_typed("episodes", int), default=50)
     e.add_argument("--seed", type=_typed("seed", int), default=None)
-    pl = sub.add_parser("plot", help="test success vs env steps of runs, as a PNG")
-    pl.add_argument("run_dirs", nargs="+")
-    pl.add_argument("--out", default="success.png")
+    pl = sub.add_parser("plot", help="success vs env steps: of run dirs (one PNG), or of a "
+                        "results root (mean +- CI per env, PNGs in ROOT/figures)")
+    pl.add_argument("run_dirs", nargs="+", metavar="DIR")
+    pl.add_argument("--out", help="PNG for run dirs (success.png), folder for a results root")
+    sw = sub.add_parser("sweep", help="run a named grid of resumable runs")
+    sw.add_argument("spec", help="smoke | table1 | fig3 | fig4 | fig5")
+    sw.add_argument("--root", default="results", help="results root (default: results)")
+    sw.add_argument("--jobs", type=_typed("jobs", int), default=2, help="runs at once")
+    sw.add_argument("--ray", metavar="ADDRESS", help="run on Ray: a cluster address, or local")
+    sw.add_argument("--seeds", help="comma-separated seeds (default 0,1,2,3,4)")
+    sw.add_argument("--dry-run", action="store_true", help="list the runs and their state")
+    tb = sub.add_parser("table", help="env steps to 0.9/0.95 success per (algo, env)")
+    tb.add_argument("results_dir")
+    tb.add_argument("--window", type=_typed("window", int), default=3,
+                    help="smoothing window in epochs")
+    tb.add_argument("--out", help="also write a Markdown report (e.g. results/TABLE1.md)")
     return p
 
 
@@ -188,12 +292,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if args.command is None:
-            raise ConfigError("missing command; use one of: train, eval, plot (see --help)")
+            raise ConfigError("missing command; use one of: train, eval, plot, sweep, table "
+                              "(see --help)")
         if args.command == "train":
             return cmd_train(args, argv)
-        if args.command == "eval":
-            return cmd_eval(args)
-        return cmd_plot(args)
+        commands = {"eval": cmd_eval, "plot": cmd_plot, "table": cmd_table, "sweep": cmd_sweep}
+        return commands[args.command](args)
     except (ConfigError, CheckpointError, UnknownEnv) as e:
         print(f"mrher: error: {e}", file=sys.stderr)
         return 2

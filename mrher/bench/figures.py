@@ -1,0 +1,53 @@
+"""Learning-curve figures of a results root: per environment, every algorithm's seed-mean test
+success against env steps, with a 95% bootstrap band over seeds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mrher.bench.table import Curves, load
+
+
+def band(c: Curves, n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean curve and its 2.5/97.5 percentiles over seed resamples, each (E,)."""
+    rng = np.random.default_rng(seed)
+    S = c.success.shape[0]
+    boot = c.success[rng.integers(0, S, size=(n, S))].mean(1)
+    lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)
+    return c.success.mean(0), lo, hi
+
+
+def plot_root(root: Path, out_dir: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = load(root)
+    if not curves:
+        from mrher.config import ConfigError
+
+        raise ConfigError(f"no results/<algo>/<env>/seed*/progress.csv under {root}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for env in sorted({c.env for c in curves}):
+        fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+        for c in (c for c in curves if c.env == env):
+            mean, lo, hi = band(c)
+            x = c.steps / 1000
+            line, = ax.plot(x, mean, label=f"{c.label} (n={len(c.seeds)})")
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
+        ax.set_title(f"{env}: mean test success, 95% bootstrap CI over seeds")
+        ax.set_xlabel("env steps (K)")
+        ax.set_ylabel("test success")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = out_dir / f"{env}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written

@@ -1,0 +1,75 @@
+"""Named sweep specs: the paper's Table 1 and Figures 3-5, and a smoke sweep for CI.
+
+A job is one run: (label, algo, env, seed, overrides). Its directory is
+ROOT/label/env/seedN, where the label is the algorithm's name plus a tag for its overrides
+(`mrher-n5`), so runs of one cell sit side by side and `mrher table` can group them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+SEEDS = (0, 1, 2, 3, 4)
+FIG3_ALGOS = ("her", "mher", "iher", "rher", "mrher")
+TABLE1_ALGOS = ("her", "iher", "rher", "mrher")
+ABLATIONS = ("mrher", "rher", "ddpg-fr", "rher-mbr")
+
+
+@dataclass(frozen=True)
+class Job:
+    label: str
+    algo: str
+    env: str
+    seed: int
+    overrides: tuple[tuple[str, str | None], ...] = field(default=())
+
+    def run_dir(self, root: Path) -> Path:
+        return root / self.label / self.env / f"seed{self.seed}"
+
+    def argv(self, root: Path) -> list[str]:
+        """`mrher train` arguments of a fresh run."""
+        extra: list[str] = []
+        for k, v in self.overrides:  # a value of None is a bare flag (--no-tensorboard)
+            extra += [f"--{k.replace('_', '-')}"] + ([] if v is None else [v])
+        return ["train", "--algo", self.algo, "--env", self.env, "--seed", str(self.seed),
+                "--out", str(self.run_dir(root)), "--no-progress", *extra]
+
+
+def _grid(algos, envs, seeds, overrides=(), tag="") -> list[Job]:
+    return [Job(a + tag, a, e, s, tuple(overrides)) for a in algos for e in envs for s in seeds]
+
+
+def smoke(seeds=(0, 1)) -> list[Job]:
+    """A few tiny epochs of three algorithms: exercises every stage of a sweep in seconds."""
+    tiny = (("epochs", "2"), ("episodes_per_epoch", "2"), ("updates_per_episode", "2"),
+            ("batch_size", "16"), ("test_episodes", "2"), ("subtask_test_episodes", "1"),
+            ("hidden", "16"), ("model_hidden", "16"), ("model_warmup_updates", "2"),
+            ("model_warmup_batch", "16"), ("no_tensorboard", None))
+    jobs = []
+    for algo in ("her", "rher", "mrher"):
+        jobs += [Job(algo, algo, "FetchPush", s, tiny) for s in seeds]
+    return jobs
+
+
+def spec(name: str, seeds=SEEDS) -> list[Job]:
+    envs4 = ("FetchPush", "FetchPickAndPlace", "Drawer", "Insert")
+    if name == "smoke":
+        return smoke(seeds[:2])
+    if name == "table1":
+        return _grid(TABLE1_ALGOS, ("FetchPush", "FetchPickAndPlace"), seeds)
+    if name == "fig3":
+        return _grid(FIG3_ALGOS, envs4, seeds)
+    if name == "fig4":
+        jobs = []
+        for n in (1, 3, 5, 7):  # n = 3 is the default: those runs are plain `mrher`
+            jobs += _grid(("mrher",), ("FetchPickAndPlace", "Drawer"), seeds,
+                          (("rollout_steps", str(n)),) if n != 3 else (),
+                          tag=f"-n{n}" if n != 3 else "")
+        return jobs
+    if name == "fig5":
+        return _grid(ABLATIONS, ("Drawer",), seeds)
+    raise KeyError(name)
+
+
+SPECS = ("smoke", "table1", "fig3", "fig4", "fig5")

@@ -1,0 +1,109 @@
+"""Run a grid of independent, resumable runs: one process per core, or on a Ray cluster.
+
+Each job runs `mrher train` in its own process, so runs share nothing but the disk. A job is
+skipped when its run is complete and resumed when it has a checkpoint; `mrher train` holds an
+exclusive lock on its run directory, so the same run never trains twice at once, whichever
+sweep (or person) started it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from mrher.bench.specs import Job
+
+
+def completed_epochs(run_dir: Path) -> int:
+    path = run_dir / "progress.csv"
+    if not path.exists():
+        return 0
+    with open(path, newline="") as f:
+        return sum(1 for _ in csv.DictReader(f))
+
+
+def is_complete(run_dir: Path) -> bool:
+    cfg = run_dir / "config.json"
+    if not cfg.exists():
+        return False
+    epochs = json.loads(cfg.read_text())["epochs"]
+    return completed_epochs(run_dir) >= epochs
+
+
+def execute(job: Job, root: Path) -> tuple[Job, str]:
+    """Run one job to completion (or skip it). Returns the job and what happened."""
+    run_dir = job.run_dir(root)
+    if is_complete(run_dir):
+        return job, "complete, skipped"
+    if (run_dir / "checkpoint.pt").exists():
+        argv, what = ["train", "--resume", str(run_dir), "--no-progress"], "resumed"
+    else:
+        argv, what = job.argv(root), "trained"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with open(run_dir / "train.log", "a") as log:
+        code = subprocess.call([sys.executable, "-m", "mrher.cli", *argv], stdout=log,
+                               stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    if code != 0:
+        tail = (run_dir / "train.log").read_text().strip().splitlines()[-1:]
+        return job, f"failed (exit {code}): {tail[0] if tail else ''}"
+    return job, what
+
+
+def run_local(jobs: Iterable[Job], root: Path, n_jobs: int,
+              report: Callable[[Job, str], None]) -> list[tuple[Job, str]]:
+    """Run jobs with `n_jobs` at a time, one process each."""
+    out = []
+    with ThreadPoolExecutor(max_workers=n_jobs) as pool:
+        for job, what in pool.map(lambda j: execute(j, root), jobs):
+            report(job, what)
+            out.append((job, what))
+    return out
+
+
+def _ray_execute(job: Job, root: Path) -> tuple[Job, str]:
+    # Ray starts workers at niceness 15: beside other work on the node a run would crawl.
+    # A run is a full-core job, so take normal priority back where we may (root can).
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, 0)
+    except PermissionError:
+        pass
+    return execute(job, root)
+
+
+def run_ray(jobs: Iterable[Job], root: Path, address: str, n_jobs: int,
+            report: Callable[[Job, str], None]) -> list[tuple[Job, str]]:
+    """Run jobs as Ray tasks of one CPU each. `address` is a cluster address, or `local` to
+    start a Ray instance on this machine with `n_jobs` CPUs. The results root must be on a
+    file system that every node sees."""
+    try:
+        import ray
+    except ModuleNotFoundError:
+        from mrher.config import ConfigError
+
+        raise ConfigError("--ray needs ray: pip install -e '.[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        if address == "local":
+            ray.init(num_cpus=n_jobs, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=1)(_ray_execute)
+        pending = {task.remote(j, root.resolve()): j for j in jobs}
+        out = []
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            job, what = ray.get(done[0])
+            del pending[done[0]]
+            report(job, what)
+            out.append((job, what))
+        return out
+    finally:
+        if started:
+            ray.shutdown()

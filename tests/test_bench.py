@@ -1,0 +1,105 @@
+"""Sweeps, Table 1 maths and figures."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+
+import numpy as np
+import pytest
+
+from mrher.bench import specs, sweep
+from mrher.bench.table import Curves, bootstrap_steps, smooth, steps_to
+from mrher.cli import main
+
+
+def test_steps_to_and_smoothing():
+    steps = np.array([1000.0, 2000, 3000, 4000])
+    assert steps_to(steps, np.array([0.1, 0.95, 0.5, 1.0]), 0.95) == 2000
+    assert steps_to(steps, np.array([0.1, 0.2, 0.5, 0.9]), 0.95) == np.inf
+    np.testing.assert_allclose(smooth(np.array([0.0, 1.0, 1.0, 0.0]), 2), [0, 0.5, 1, 0.5])
+    # the trailing window delays a one-epoch spike instead of anticipating it
+    assert steps_to(steps, smooth(np.array([0.0, 1.0, 0.0, 0.0]), 3), 0.3) == 2000
+
+
+def test_bootstrap_ci_brackets_the_seeds():
+    steps = np.arange(1, 11) * 1000.0
+    # seed s reaches 1.0 at epoch 3 + s and stays
+    success = np.array([[float(e >= 3 + s) for e in range(10)] for s in range(5)])
+    c = Curves("x", "Env", steps, success, [f"seed{s}" for s in range(5)], 1.0)
+    point, lo, hi = bootstrap_steps(c, 0.95, window=1)
+    assert point == 8000  # the mean reaches 0.95 only once every seed has
+    assert 4000 <= lo <= point <= hi <= 8000
+    # a threshold nobody reaches: the upper bound is "not reached"
+    c2 = Curves("x", "Env", steps, success * 0.5, c.seeds, 1.0)
+    assert bootstrap_steps(c2, 0.95, window=1) == (np.inf, np.inf, np.inf)
+
+
+def test_specs_name_every_paper_cell():
+    t1 = specs.spec("table1")
+    assert {(j.algo, j.env) for j in t1} == {(a, e) for a in ("her", "iher", "rher", "mrher")
+                                             for e in ("FetchPush", "FetchPickAndPlace")}
+    assert {j.seed for j in t1} == {0, 1, 2, 3, 4}
+    fig4 = {j.label for j in specs.spec("fig4")}
+    assert fig4 == {"mrher-n1", "mrher", "mrher-n5", "mrher-n7"}
+    assert {j.algo for j in specs.spec("fig5")} == {"mrher", "rher", "ddpg-fr", "rher-mbr"}
+    assert len({j.run_dir(specs.Path("r")) for j in specs.spec("fig3")}) == 5 * 4 * 5
+
+
+def test_smoke_sweep_local_then_table_and_plot(tmp_path, capsys):
+    root = tmp_path / "results"
+    assert main(["sweep", "smoke", "--root", str(root), "--jobs", "2"]) == 0
+    out = capsys.readouterr().out
+    assert out.count(": trained") == 6
+    # a second sweep skips every complete run
+    assert main(["sweep", "smoke", "--root", str(root), "--jobs", "2"]) == 0
+    assert capsys.readouterr().out.count("complete, skipped") == 6
+    # an interrupted run (fewer epochs done than its config asks) is resumed, not restarted
+    run = root / "rher" / "FetchPush" / "seed0"
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["epochs"] = 3
+    (run / "config.json").write_text(json.dumps(cfg))
+    assert main(["sweep", "smoke", "--root", str(root), "--jobs", "2"]) == 0
+    assert "rher FetchPush seed 0: resumed" in capsys.readouterr().out
+    assert sweep.completed_epochs(run) == 3
+    # table and figures from the sweep's CSVs
+    report = tmp_path / "TABLE1.md"
+    assert main(["table", str(root), "--out", str(report)]) == 0
+    text = report.read_text()
+    for algo in ("her", "rher", "mrher"):
+        assert f"| {algo} | FetchPush | 2 |" in text
+    assert "Cells still missing" in text and "iher FetchPickAndPlace seed 4" in text
+    assert main(["plot", str(root), "--out", str(tmp_path / "figs")]) == 0
+    assert (tmp_path / "figs" / "FetchPush.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_run_never_trains_twice_at_once(tmp_path, capsys):
+    from conftest import TINY
+
+    run = tmp_path / "run"
+    run.mkdir()
+    with open(run / ".lock", "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # another process is training it
+        assert main(["train", "--out", str(run), *TINY, "--env", "FetchReach",
+                     "--algo", "her", "--epochs", "1"]) == 2
+    assert "being trained by another process" in capsys.readouterr().err
+
+
+def test_bad_sweep_input(capsys):
+    assert main(["sweep", "table9"]) == 2
+    assert "table9" in capsys.readouterr().err
+    assert main(["sweep", "smoke", "--seeds", "0,x"]) == 2
+    assert "0,x" in capsys.readouterr().err
+
+
+def test_smoke_sweep_through_ray(tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        jobs = specs.smoke(seeds=(0,))
+        results = sweep.run_ray(jobs, tmp_path, "local", 2, lambda j, w: None)
+    finally:
+        ray.shutdown()
+    assert sorted(what for _, what in results) == ["trained"] * 3
+    for job in jobs:
+        assert sweep.is_complete(job.run_dir(tmp_path))
