@@ -181,7 +181,8 @@ def main() -> None:
         res["epoch_vs_sb3"] = res["ours_epoch_s"] / res["sb3_epoch_s"]
     import stable_baselines3
 
-    res["versions"] = {"torch": torch.__version__, "stable-baselines3": stable_baselines3.__version__,
+    res["versions"] = {"torch": torch.__version__,
+                       "stable-baselines3": stable_baselines3.__version__,
                        "numpy": np.__version__}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
