@@ -76,6 +76,8 @@ def resolve(overrides: dict) -> Config:
         raise ConfigError(f"env {cfg.env!r} has no task decomposition; algo {algo!r} needs one")
     if cfg.epochs == 0:
         cfg.epochs = spec.epochs
+    if cfg.stage_threshold <= 0:
+        cfg.stage_threshold = spec.stage_threshold
     return cfg
 
 

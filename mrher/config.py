@@ -72,8 +72,10 @@ class Config:
     """Decompose the task into reach/manipulate subtasks with SGES exploration (DR-SGES)."""
     goal_encoding: str = "slot"
     """How the subtask is given to actor and critic: slot (RHER) | onehot."""
-    stage_threshold: float = 0.03
-    """d of paper eq. 4.2: the gripper has reached the object within this distance."""
+    stage_threshold: float = 0.0
+    """d of paper eq. 4.2: the gripper has reached the object within this distance; 0 takes
+    the task's value (0.03 as in the paper, 0.05 for FetchPush, whose closed gripper cannot
+    come within 0.03 of the cube's centre)."""
     sges_reach_prob: float = 0.5
     """SGES: probability of acting with the reach policy while the object is not reached."""
     # --- dynamics models (MHER, MRHER) -----------------------------------------------------

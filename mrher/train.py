@@ -37,7 +37,8 @@ class Run:
         self.cfg, self.run_dir = cfg, run_dir
         self.spec = get_spec(cfg.env)
         self.env, self.test_env = make_env(cfg.env), make_env(cfg.env)
-        self.dec = decomposition_for(cfg.env, self.env, cfg.decompose, cfg.stage_threshold)
+        d = cfg.stage_threshold or self.spec.stage_threshold
+        self.dec = decomposition_for(cfg.env, self.env, cfg.decompose, d)
         space = self.env.observation_space
         self.obs_dim = space["observation"].shape[0]
         self.goal_dim = space["desired_goal"].shape[0]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -35,6 +36,8 @@ class EnvSpec:
     achieved: slice
     epochs: int
     decomposition: Callable[[float, float], Decomposition] | None = None
+    stage_threshold: float = 0.03
+    """d of the stage check (eq. 4.2) unless the config sets one."""
     make_kwargs: tuple[tuple[str, object], ...] = ()
 
 
@@ -52,8 +55,12 @@ def _fetch_object(threshold: float, d: float) -> Decomposition:
 
 
 register(EnvSpec("FetchReach", "FetchReach-v4", achieved=GRIPPER, epochs=10))
+# In FetchPush the gripper is blocked closed: its grip site never comes closer than 0.040 m
+# to the cube's centre (from above or from the side, measured on v4), so d = 0.03 would never
+# report the object reached and SGES would mix in the reach policy all episode long. We use
+# the reach subtask's own success radius, 0.05: "reached" = the reach subtask is solved.
 register(EnvSpec("FetchPush", "FetchPush-v4", achieved=OBJECT, epochs=30,
-                 decomposition=_fetch_object))
+                 decomposition=_fetch_object, stage_threshold=0.05))
 register(EnvSpec("FetchPickAndPlace", "FetchPickAndPlace-v4", achieved=OBJECT, epochs=100,
                  decomposition=_fetch_object))
 
@@ -81,6 +88,8 @@ def _register_own_scenes() -> None:
 def make_env(name: str, render_mode: str | None = None) -> gym.Env:
     """A fresh gymnasium env for the short name (seed it with `reset(seed=...)`)."""
     spec = get_spec(name)
+    if render_mode is not None:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering by default
     if spec.gym_id.startswith("Fetch"):
         # gymnasium-robotics prints a notice about Adroit envs on import: keep our output clean
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
