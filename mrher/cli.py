@@ -57,7 +57,7 @@ def resolve(overrides: dict) -> Config:
     spec = get_spec(cfg.env)
     for name in ("epochs", "batch_size", "episodes_per_epoch", "updates_per_episode",
                  "buffer_size", "hidden", "layers", "model_ensemble", "rollout_steps",
-                 "mbr_steps"):
+                 "mbr_steps", "imagine_steps"):
         given = overrides.get(name)
         if given is not None and given <= 0:
             raise ConfigError(f"--{name.replace('_', '-')} must be positive, got {given}")
@@ -68,7 +68,7 @@ def resolve(overrides: dict) -> Config:
         raise ConfigError(f"unknown relabel {cfg.relabel!r}; valid: {', '.join(RELABELERS)}")
     if cfg.goal_encoding not in ("slot", "onehot"):
         raise ConfigError(f"unknown goal-encoding {cfg.goal_encoding!r}; valid: slot, onehot")
-    for name in ("relabel_ratio", "random_eps", "sges_reach_prob"):
+    for name in ("relabel_ratio", "random_eps", "sges_reach_prob", "imagine_ratio"):
         if not 0.0 <= getattr(cfg, name) <= 1.0:
             raise ConfigError(f"--{name.replace('_', '-')} must lie in [0, 1], "
                               f"got {getattr(cfg, name)}")

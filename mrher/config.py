@@ -103,6 +103,13 @@ class Config:
     """Horizon of MHER's model-based relabeling rollout from s_{t+1}."""
     gcsl_alpha: float = 0.0
     """Weight of MHER's supervised actor term alpha*||a - pi(s, g')||^2 on relabeled samples."""
+    # --- imagination and curiosity (IHER; see mrher/imagine.py) ---------------------------
+    imagine_ratio: float = 0.0
+    """Fraction of each minibatch made of imaginary model transitions (IHER)."""
+    imagine_steps: int = 3
+    """Imaginary rollouts keep one step chosen uniformly among the first `imagine_steps`."""
+    curiosity_scale: float = 0.0
+    """Weight of the curiosity bonus min(model error, 1) added to real rewards (IHER)."""
     # --- logging ---------------------------------------------------------------------------
     progress: bool = True
     """Show a progress bar."""

@@ -24,6 +24,7 @@ from mrher.ddpg import DDPG
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
 from mrher.explore import explore_action, test_action
+from mrher.imagine import curiosity, imagine_batch, mix
 from mrher.logger import EpochLogger
 from mrher.relabel import Foresight, Future, ModelBased, episode_goals, sample_batch
 
@@ -49,7 +50,7 @@ class Run:
                                     self.act_dim)
         self.agent = DDPG(cfg, self.obs_dim, self.goal_dim, self.act_dim, M)
         self.model = None
-        if uses_model(cfg.relabel):
+        if uses_model(cfg):
             self.model = DynamicsEnsemble(self.obs_dim, self.act_dim, cfg.model_ensemble,
                                           cfg.model_hidden, cfg.model_layers, cfg.model_lr,
                                           cfg.norm_eps, cfg.norm_clip)
@@ -115,13 +116,24 @@ class Run:
     def update(self, log: dict[str, list[float]]) -> None:
         """N_batch iterations; each updates every subtask once (paper Algorithm 1)."""
         cfg = self.cfg
+        n_imag = round(cfg.imagine_ratio * cfg.batch_size)
         for _ in range(cfg.updates_per_episode):
             for j in range(self.dec.n_subtasks):
-                ep, t = self.buffer.sample_index(self.rng, cfg.batch_size)
+                ep, t = self.buffer.sample_index(self.rng, cfg.batch_size - n_imag)
                 if self.model is not None:
                     log["model_loss"] += self.train_models(ep, t, cfg.model_updates_per_batch)
                 batch = sample_batch(self.buffer, self.dec, j, self.relabeler,
                                      cfg.relabel_ratio, self.rng, ep, t)
+                if cfg.curiosity_scale > 0:
+                    bonus = np.minimum(curiosity(self.model, batch.obs, batch.actions,
+                                                 batch.obs2), 1.0)
+                    batch.reward = batch.reward + cfg.curiosity_scale * bonus
+                    batch.stats["curiosity"] = float(bonus.mean())
+                if n_imag > 0:
+                    ei, ti = self.buffer.sample_index(self.rng, n_imag)
+                    batch = mix(batch, imagine_batch(
+                        self.buffer, self.dec, j, self.agent.act, self.model, cfg.imagine_steps,
+                        cfg.relabel_ratio, cfg.rollout_noise, self.rng, ei, ti))
                 info = self.agent.update(batch, j)
                 suffix = "" if j == self.dec.n_subtasks - 1 else f"_{self.dec.subtasks[j].name}"
                 for k, v in (*info.items(), *batch.stats.items()):
@@ -167,6 +179,10 @@ class Run:
             cols += ["model_loss", "model_err_1step", "model_err_nstep"]
         if self.cfg.relabel == "foresight":
             cols.append("fr_reset_frac")
+        if self.cfg.curiosity_scale > 0:
+            cols.append("curiosity")
+        if self.cfg.imagine_ratio > 0:
+            cols.append("imagined_pos_frac")
         return cols
 
     def train(self) -> None:
