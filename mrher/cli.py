@@ -256,6 +256,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def cmd_record(args: argparse.Namespace) -> int:
+    from mrher.policy import Policy
+    from mrher.record import record
+
+    if args.episodes <= 0:
+        raise ConfigError(f"--episodes must be positive, got {args.episodes}")
+    if args.size < 16:
+        raise ConfigError(f"--size must be >= 16 pixels, got {args.size}")
+    policy = Policy.from_run(Path(args.run_dir))
+    out = Path(args.out or Path(args.run_dir) / "policy.mp4")
+    frames = record(policy, args.episodes, out, size=args.size, seed=args.seed)
+    print(f"wrote {out} ({frames} frames)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mrher", description=__doc__)
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
@@ -278,6 +293,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--ray", metavar="ADDRESS", help="run on Ray: a cluster address, or local")
     sw.add_argument("--seeds", help="comma-separated seeds (default 0,1,2,3,4)")
     sw.add_argument("--dry-run", action="store_true", help="list the runs and their state")
+    rc = sub.add_parser("record", help="render a run's saved policy to MP4 or GIF")
+    rc.add_argument("run_dir")
+    rc.add_argument("--episodes", type=_typed("episodes", int), default=3)
+    rc.add_argument("--out", help="FILE.mp4 or FILE.gif (default: RUN_DIR/policy.mp4)")
+    rc.add_argument("--size", type=_typed("size", int), default=240, help="frame size, pixels")
+    rc.add_argument("--seed", type=_typed("seed", int), default=0, help="first episode's seed")
     tb = sub.add_parser("table", help="env steps to 0.9/0.95 success per (algo, env)")
     tb.add_argument("results_dir")
     tb.add_argument("--window", type=_typed("window", int), default=3,
@@ -289,18 +310,20 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from mrher.checkpoint import CheckpointError
     from mrher.envs import UnknownEnv
+    from mrher.policy import PolicyError
 
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = build_parser().parse_args(argv)
         if args.command is None:
-            raise ConfigError("missing command; use one of: train, eval, plot, sweep, table "
-                              "(see --help)")
+            raise ConfigError("missing command; use one of: train, eval, record, plot, sweep, "
+                              "table (see --help)")
         if args.command == "train":
             return cmd_train(args, argv)
-        commands = {"eval": cmd_eval, "plot": cmd_plot, "table": cmd_table, "sweep": cmd_sweep}
+        commands = {"eval": cmd_eval, "plot": cmd_plot, "table": cmd_table, "sweep": cmd_sweep,
+                    "record": cmd_record}
         return commands[args.command](args)
-    except (ConfigError, CheckpointError, UnknownEnv) as e:
+    except (ConfigError, CheckpointError, UnknownEnv, PolicyError) as e:
         print(f"mrher: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

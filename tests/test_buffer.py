@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
-from conftest import hand_episode
 
+from conftest import hand_episode
 from mrher.buffer import EpisodeBuffer
 
 

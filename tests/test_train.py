@@ -11,8 +11,8 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import TINY
 
+from conftest import TINY
 from mrher.algos import ALGOS
 from mrher.cli import main
 

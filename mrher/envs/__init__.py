@@ -85,8 +85,9 @@ def _register_own_scenes() -> None:
             raise
 
 
-def make_env(name: str, render_mode: str | None = None) -> gym.Env:
-    """A fresh gymnasium env for the short name (seed it with `reset(seed=...)`)."""
+def make_env(name: str, render_mode: str | None = None, **kwargs) -> gym.Env:
+    """A fresh gymnasium env for the short name (seed it with `reset(seed=...)`); extra
+    keyword arguments (width, height) go to the env."""
     spec = get_spec(name)
     if render_mode is not None:
         os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering by default
@@ -95,7 +96,7 @@ def make_env(name: str, render_mode: str | None = None) -> gym.Env:
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             import gymnasium_robotics
         gym.register_envs(gymnasium_robotics)
-    return gym.make(spec.gym_id, render_mode=render_mode, **dict(spec.make_kwargs))
+    return gym.make(spec.gym_id, render_mode=render_mode, **dict(spec.make_kwargs), **kwargs)
 
 
 def decomposition_for(name: str, env: gym.Env, decompose: bool, d: float) -> Decomposition:

@@ -1,0 +1,73 @@
+"""`mrher record`: render a saved policy acting in its environment, to MP4 or GIF.
+
+Rendering is MuJoCo's offscreen renderer: EGL by default, OSMesa as the fallback (the env's
+red target site marks the goal). The frames go through imageio.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from mrher.config import ConfigError
+
+BACKENDS = {"egl": "libegl1 (Debian: apt-get install libegl1)",
+            "osmesa": "libosmesa6 (Debian: apt-get install libosmesa6)"}
+
+
+def choose_gl_backend() -> str:
+    """Set MUJOCO_GL to the first offscreen backend that can open a context."""
+    wanted = os.environ.get("MUJOCO_GL")
+    for name in ([wanted] if wanted else ["egl", "osmesa"]):
+        try:
+            if name == "egl":
+                from mujoco.egl import GLContext
+            elif name == "osmesa":
+                os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+                from mujoco.osmesa import GLContext
+            else:
+                raise ConfigError(f"MUJOCO_GL={name!r} is not an offscreen backend; "
+                                  "use egl or osmesa")
+            ctx = GLContext(16, 16)
+            ctx.free()
+            os.environ["MUJOCO_GL"] = name
+            return name
+        except ConfigError:
+            raise
+        except Exception:
+            continue
+    raise ConfigError("no offscreen OpenGL renderer for MuJoCo: install "
+                      + " or ".join(BACKENDS.values()))
+
+
+def record(policy, episodes: int, out: Path, size: int = 240, fps: int = 25,
+           seed: int = 0) -> int:
+    """Render `episodes` episodes of `policy` (mrher.policy.Policy) to `out` (.mp4 or .gif).
+    Returns the number of frames written (episodes x (T + 1))."""
+    import imageio.v2 as imageio
+
+    from mrher.envs import make_env
+
+    if out.suffix not in (".mp4", ".gif"):
+        raise ConfigError(f"--out {out}: the file must end in .mp4 or .gif")
+    choose_gl_backend()
+    env = make_env(policy.env_name, render_mode="rgb_array", width=size, height=size)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    frames = 0
+    kwargs = {"fps": fps} if out.suffix == ".mp4" else {"duration": 1000 / fps, "loop": 0}
+    with imageio.get_writer(out, **kwargs) as writer:
+        for e in range(episodes):
+            od, _ = env.reset(seed=seed + e)
+            writer.append_data(np.asarray(env.render()))
+            frames += 1
+            done = False
+            while not done:
+                od, _, term, trunc, _ = env.step(policy.act(od["observation"],
+                                                            od["desired_goal"]))
+                writer.append_data(np.asarray(env.render()))
+                frames += 1
+                done = term or trunc
+    env.close()
+    return frames

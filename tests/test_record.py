@@ -1,0 +1,67 @@
+"""Policies on their own: save/load, tampering, and recording videos offscreen."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import TINY
+from mrher.cli import main
+from mrher.config import ConfigError
+from mrher.policy import Policy, PolicyError
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run") / "her"
+    assert main(["train", "--out", str(d), *TINY, "--algo", "her", "--env", "FetchReach",
+                 "--epochs", "1"]) == 0
+    return d
+
+
+def test_record_writes_every_frame(run_dir, tmp_path, capsys):
+    import imageio.v2 as imageio
+
+    out = tmp_path / "one.gif"
+    assert main(["record", str(run_dir), "--episodes", "1", "--size", "32", "--out",
+                 str(out)]) == 0
+    frames = imageio.mimread(out)
+    assert len(frames) == 51  # the reset frame and one per step of a 50-step episode
+    assert frames[0].shape[:2] == (32, 32)
+    assert "51 frames" in capsys.readouterr().out
+
+
+def test_record_rejects_unknown_formats(run_dir, tmp_path, capsys):
+    assert main(["record", str(run_dir), "--out", str(tmp_path / "x.avi")]) == 2
+    assert "x.avi" in capsys.readouterr().err
+
+
+def test_missing_renderer_names_the_package(monkeypatch):
+    from mrher import record
+
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.setitem(sys.modules, "mujoco.egl", None)  # import fails: no libEGL
+    monkeypatch.setitem(sys.modules, "mujoco.osmesa", None)
+    with pytest.raises(ConfigError, match="libegl1"):
+        record.choose_gl_backend()
+
+
+def test_policy_roundtrip_and_tampering(run_dir, tmp_path):
+    policy = Policy.from_run(run_dir)
+    path = tmp_path / "policy.pt"
+    policy.save(path, {"success": 1.0})
+    again, meta = Policy.load(path)
+    assert meta == {"success": 1.0}
+    obs, goal = np.ones(10, np.float32), np.full(3, 1.3, np.float32)
+    np.testing.assert_array_equal(policy.act(obs, goal), again.act(obs, goal))
+    data = path.read_bytes()
+    (tmp_path / "cut.pt").write_bytes(data[: len(data) // 3])
+    with pytest.raises(PolicyError, match="corrupt"):
+        Policy.load(tmp_path / "cut.pt")
+    garbled = bytearray(data)
+    garbled[len(garbled) // 2: len(garbled) // 2 + 64] = b"\x00" * 64
+    (tmp_path / "garbled.pt").write_bytes(bytes(garbled))
+    with pytest.raises(PolicyError):
+        Policy.load(tmp_path / "garbled.pt")
