@@ -2,8 +2,11 @@
 
 One actor and one critic serve every subtask; the subtask is part of the input
 (`goal_encoding`):
-- slot (RHER): concat(o, slot_1, ..., slot_M), subtask j's normalized goal in slot j and the
-  other slots zero. With M = 2 this is RHER's concat(o, ag_slot, g_slot).
+- slot (RHER): concat(o, slot_1, ..., slot_M), subtask j's normalized goal in slot j; the
+  other slots hold a raw zero goal, normalized like any goal of that slot. With M = 2 this is
+  RHER's concat(o, ag_slot, g_slot). Zeroing before normalization matters: a slot zeroed after
+  it would read "a goal at the mean position", which a real goal can be, so the subtasks'
+  inputs would overlap; a normalized raw zero sits far outside the goal region (the clip).
 - onehot: concat(o, g, onehot(j)).
 With one subtask both reduce to concat(o, g).
 """
@@ -80,6 +83,7 @@ class DDPG:
         self.actor_opt = _adam(self.actor.parameters(), cfg.lr_actor)
         self.critic_opt = _adam(self.critic.parameters(), cfg.lr_critic)
         self.clip_return = 1.0 / (1.0 - cfg.gamma)
+        self._zero_goal = np.zeros(goal_dim, np.float32)
 
     # --- inputs ---------------------------------------------------------------------------
     def encode(self, obs: np.ndarray, goal: np.ndarray, j: int) -> torch.Tensor:
@@ -89,9 +93,9 @@ class DDPG:
         g = self.g_norms[j](np.clip(goal, -c, c))
         B = o.shape[0]
         if self.cfg.goal_encoding == "slot":
-            slots = np.zeros((B, self.n_subtasks * self.goal_dim), np.float32)
-            slots[:, j * self.goal_dim:(j + 1) * self.goal_dim] = g
-            x = np.concatenate([o, slots], axis=1)
+            slots = [g if k == j else np.broadcast_to(self.g_norms[k](self._zero_goal), g.shape)
+                     for k in range(self.n_subtasks)]
+            x = np.concatenate([o, *slots], axis=1)
         else:
             parts = [o, g]
             if self.n_subtasks > 1:

@@ -56,14 +56,20 @@ def test_random_actions_only_replace_the_main_branch(hand_dec):
 def test_slot_encoding_zeroes_the_other_slots():
     cfg = Config(hidden=8, layers=1)
     agent = DDPG(cfg, 5, 3, 4, 2)
-    agent.update_normalizers(np.random.default_rng(0).normal(size=(10, 5)),
-                             [np.ones((10, 3)) * 7, np.ones((10, 3)) * 9])
-    obs, goal = np.ones((2, 5), np.float32), np.full((2, 3), 20.0, np.float32)
+    rng = np.random.default_rng(0)
+    agent.update_normalizers(rng.normal(size=(10, 5)),
+                             [rng.normal(1.0, 0.1, (10, 3)), rng.normal(1.2, 0.1, (10, 3))])
+    obs, goal = np.ones((2, 5), np.float32), np.full((2, 3), 1.1, np.float32)
     x0, x1 = agent.encode(obs, goal, 0).numpy(), agent.encode(obs, goal, 1).numpy()
     assert x0.shape == (2, 5 + 6)
-    # reach: goal in the first slot (RHER's ag slot), task slot zero; and the other way round
-    assert (x0[:, 5:8] != 0).all() and (x0[:, 8:] == 0).all()
-    assert (x1[:, 5:8] == 0).all() and (x1[:, 8:] != 0).all()
+    # reach: its goal in the first slot (RHER's ag slot); the task slot holds a raw zero goal,
+    # normalized with the task slot's statistics; and the other way round
+    np.testing.assert_allclose(x0[:, 5:8], agent.g_norms[0](goal))
+    np.testing.assert_allclose(x0[:, 8:], agent.g_norms[1](np.zeros((2, 3))))
+    np.testing.assert_allclose(x1[:, 5:8], agent.g_norms[0](np.zeros((2, 3))))
+    np.testing.assert_allclose(x1[:, 8:], agent.g_norms[1](goal))
+    # the empty slot sits far outside the goal region (clipped), so the subtasks never overlap
+    assert (x0[:, 8:] == -cfg.norm_clip).all() and (x1[:, 5:8] == -cfg.norm_clip).all()
     np.testing.assert_array_equal(x0[:, :5], x1[:, :5])
 
 
