@@ -155,12 +155,34 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
     return 0
 
 
+def _policy_source(args: argparse.Namespace):
+    """The Policy of `RUN_DIR` or of `--pretrained NAME` (exactly one of them)."""
+    from mrher.policy import Policy, pretrained_path
+
+    if bool(args.run_dir) == bool(args.pretrained):
+        raise ConfigError("give a RUN_DIR or --pretrained NAME (one of them)")
+    if args.pretrained:
+        policy, meta = Policy.load(pretrained_path(args.pretrained))
+        return policy, meta
+    return Policy.from_run(Path(args.run_dir)), None
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     from mrher import checkpoint
     from mrher.train import TEST_SEED_OFFSET, Run
 
     if args.episodes <= 0:
         raise ConfigError(f"--episodes must be positive, got {args.episodes}")
+    if args.pretrained or not args.run_dir:
+        from mrher.policy import evaluate
+
+        policy, meta = _policy_source(args)
+        seed = 0 if args.seed is None else args.seed
+        success = evaluate(policy, args.episodes, seed)
+        print(f"pretrained {args.pretrained}: success {success:.3f} over {args.episodes} "
+              f"episodes (seeds {seed}..{seed + args.episodes - 1}); shipped with "
+              f"{meta['success']:.3f} over {meta['episodes']}")
+        return 0
     run_dir = Path(args.run_dir)
     cfg = checkpoint.load_config(run_dir)
     cfg.tensorboard = cfg.progress = False
@@ -257,17 +279,38 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    from mrher.policy import Policy
     from mrher.record import record
 
     if args.episodes <= 0:
         raise ConfigError(f"--episodes must be positive, got {args.episodes}")
     if args.size < 16:
         raise ConfigError(f"--size must be >= 16 pixels, got {args.size}")
-    policy = Policy.from_run(Path(args.run_dir))
-    out = Path(args.out or Path(args.run_dir) / "policy.mp4")
+    policy, _ = _policy_source(args)
+    out = Path(args.out or (Path(args.run_dir) / "policy.mp4" if args.run_dir
+                            else f"{args.pretrained}.mp4"))
     frames = record(policy, args.episodes, out, size=args.size, seed=args.seed)
     print(f"wrote {out} ({frames} frames)")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Evaluate a run's policy on seeded episodes and save it, with that success rate and the
+    run's command and seed, as a small standalone policy file."""
+    from mrher.policy import Policy, evaluate
+
+    if args.episodes <= 0:
+        raise ConfigError(f"--episodes must be positive, got {args.episodes}")
+    run_dir = Path(args.run_dir)
+    policy = Policy.from_run(run_dir)
+    success = evaluate(policy, args.episodes, args.seed)
+    meta = {"success": success, "episodes": args.episodes, "eval_seed": args.seed,
+            "env": policy.env_name, "algo": policy.cfg.algo, "train_seed": policy.cfg.seed,
+            "run": str(run_dir), "command": (run_dir / "command.txt").read_text().strip()}
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    policy.save(out, meta)
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): success {success:.3f} over "
+          f"{args.episodes} episodes")
     return 0
 
 
@@ -278,8 +321,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", help="run directory (default: runs/ALGO/ENV/seedN)")
     t.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
     _add_config_flags(t)
-    e = sub.add_parser("eval", help="success rate of a run's saved policy")
-    e.add_argument("run_dir")
+    e = sub.add_parser("eval", help="success rate of a run's saved policy (or a shipped one)")
+    e.add_argument("run_dir", nargs="?")
+    e.add_argument("--pretrained", metavar="TASK", help="a policy shipped with mrher")
     e.add_argument("--episodes", type=_typed("episodes", int), default=50)
     e.add_argument("--seed", type=_typed("seed", int), default=None)
     pl = sub.add_parser("plot", help="success vs env steps: of run dirs (one PNG), or of a "
@@ -294,11 +338,17 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--seeds", help="comma-separated seeds (default 0,1,2,3,4)")
     sw.add_argument("--dry-run", action="store_true", help="list the runs and their state")
     rc = sub.add_parser("record", help="render a run's saved policy to MP4 or GIF")
-    rc.add_argument("run_dir")
+    rc.add_argument("run_dir", nargs="?")
+    rc.add_argument("--pretrained", metavar="TASK", help="a policy shipped with mrher")
     rc.add_argument("--episodes", type=_typed("episodes", int), default=3)
     rc.add_argument("--out", help="FILE.mp4 or FILE.gif (default: RUN_DIR/policy.mp4)")
     rc.add_argument("--size", type=_typed("size", int), default=240, help="frame size, pixels")
     rc.add_argument("--seed", type=_typed("seed", int), default=0, help="first episode's seed")
+    ex = sub.add_parser("export", help="save a run's policy as a small standalone file")
+    ex.add_argument("run_dir")
+    ex.add_argument("--out", required=True, help="FILE.pt (mrher/pretrained/TASK.pt ships it)")
+    ex.add_argument("--episodes", type=_typed("episodes", int), default=100)
+    ex.add_argument("--seed", type=_typed("seed", int), default=0, help="first eval seed")
     tb = sub.add_parser("table", help="env steps to 0.9/0.95 success per (algo, env)")
     tb.add_argument("results_dir")
     tb.add_argument("--window", type=_typed("window", int), default=3,
@@ -321,7 +371,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             return cmd_train(args, argv)
         commands = {"eval": cmd_eval, "plot": cmd_plot, "table": cmd_table, "sweep": cmd_sweep,
-                    "record": cmd_record}
+                    "record": cmd_record, "export": cmd_export}
         return commands[args.command](args)
     except (ConfigError, CheckpointError, UnknownEnv, PolicyError) as e:
         print(f"mrher: error: {e}", file=sys.stderr)

@@ -36,6 +36,33 @@ class PolicyError(RuntimeError):
     """A policy file that is missing, truncated, tampered with or of another format."""
 
 
+PRETRAINED = Path(__file__).parent / "pretrained"
+
+
+def pretrained_path(name: str) -> Path:
+    """The shipped policy file for a task short name (mrher/pretrained/NAME.pt)."""
+    path = PRETRAINED / f"{name}.pt"
+    if not path.exists():
+        have = sorted(p.stem for p in PRETRAINED.glob("*.pt"))
+        raise PolicyError(f"no pretrained policy {name!r}; shipped: {', '.join(have) or 'none'}")
+    return path
+
+
+def evaluate(policy: Policy, episodes: int, seed: int) -> float:
+    """Success rate of the deterministic policy over `episodes` episodes seeded seed, seed+1..."""
+    from mrher.envs import make_env
+
+    env = make_env(policy.env_name)
+    wins = 0.0
+    for e in range(episodes):
+        od, _ = env.reset(seed=seed + e)
+        info: dict = {}
+        for _ in range(env.spec.max_episode_steps):
+            od, _, _, _, info = env.step(policy.act(od["observation"], od["desired_goal"]))
+        wins += float(info["is_success"])
+    return wins / episodes
+
+
 class Policy:
     def __init__(self, cfg: Config, dims: dict[str, int], state: dict) -> None:
         self.cfg, self.dims, self.env_name = cfg, dims, cfg.env

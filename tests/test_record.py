@@ -65,3 +65,27 @@ def test_policy_roundtrip_and_tampering(run_dir, tmp_path):
     (tmp_path / "garbled.pt").write_bytes(bytes(garbled))
     with pytest.raises(PolicyError):
         Policy.load(tmp_path / "garbled.pt")
+
+
+SHIPPED = sorted(p.stem for p in __import__("mrher.policy", fromlist=["PRETRAINED"])
+                 .PRETRAINED.glob("*.pt"))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_policy_reaches_its_stated_success(name):
+    from mrher.policy import evaluate, pretrained_path
+
+    policy, meta = Policy.load(pretrained_path(name))
+    assert pretrained_path(name).stat().st_size < 1024 * 1024
+    assert meta["env"] == name and meta["command"].startswith("mrher train")
+    n, p = 20, meta["success"]
+    got = evaluate(policy, n, seed=1000)  # seeds the export never saw
+    assert got >= p - 3 * (p * (1 - p) / n) ** 0.5 - 1 / n
+
+
+def test_cli_eval_pretrained_and_errors(capsys):
+    assert main(["eval", "--pretrained", SHIPPED[0], "--episodes", "2"]) == 0
+    assert "shipped with" in capsys.readouterr().out
+    assert main(["eval", "--pretrained", "NoSuchTask"]) == 2
+    assert "NoSuchTask" in capsys.readouterr().err
+    assert main(["eval"]) == 2
