@@ -229,8 +229,9 @@ def cmd_table(args: argparse.Namespace) -> int:
     table = markdown(curves, args.window)
     print(table)
     if args.out:
-        # rough one-core minutes per epoch where nothing was measured yet (FetchPush, 2 cores)
-        default = {"her": 40.0, "rher": 70.0, "mrher": 140.0, "iher": 120.0, "mher": 100.0}
+        # one-core seconds per epoch where no run was measured yet: from our FetchPush runs
+        # (her, rher, mrher) and per-iteration timings (iher, mher), one job per core
+        default = {"her": 27.0, "rher": 50.0, "mrher": 135.0, "iher": 55.0, "mher": 67.0}
         missing = missing_cells(root, specs.spec("table1"), default)
         text = [
             "# Table 1: env steps to 0.9 / 0.95 mean test success", "",

@@ -18,6 +18,15 @@ def read_progress(run_dir: Path) -> tuple[list[float], list[float]]:
     return [float(r["env_steps"]) for r in rows], [float(r["test_success"]) for r in rows]
 
 
+def style_success_axes(ax) -> None:
+    """Shared look of every success-vs-steps plot."""
+    ax.set_xlabel("env steps (K)")
+    ax.set_ylabel("test success")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+
+
 def plot_runs(run_dirs: list[Path], out: Path) -> Path:
     import matplotlib
 
@@ -33,11 +42,7 @@ def plot_runs(run_dirs: list[Path], out: Path) -> Path:
             c = json.loads(cfg_path.read_text())
             label = f"{c['algo']} {c['env']} seed {c['seed']}"
         ax.plot([s / 1000 for s in steps], success, label=label)
-    ax.set_xlabel("env steps (K)")
-    ax.set_ylabel("test success")
-    ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    style_success_axes(ax)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from mrher.bench.table import Curves, load
+from mrher.plot import style_success_axes
 
 
 def band(c: Curves, n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -39,12 +40,8 @@ def plot_root(root: Path, out_dir: Path) -> list[Path]:
             x = c.steps / 1000
             line, = ax.plot(x, mean, label=f"{c.label} (n={len(c.seeds)})")
             ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
-        ax.set_title(f"{env}: mean test success, 95% bootstrap CI over seeds")
-        ax.set_xlabel("env steps (K)")
-        ax.set_ylabel("test success")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.set_title(f"{env}: mean test success, 95% bootstrap CI over seeds", fontsize=9)
+        style_success_axes(ax)
         fig.tight_layout()
         path = out_dir / f"{env}.png"
         fig.savefig(path)

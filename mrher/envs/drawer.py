@@ -56,13 +56,11 @@ class DrawerEnv(FetchScene, EzPickle):
     action_scale = 0.04  # the original moves 0.04 m per step, not Fetch's 0.05
 
     def __init__(self, reward_type: str = "sparse", **kwargs):
-        initial_qpos = {"robot0:slide0": 0.405, "robot0:slide1": 0.48, "robot0:slide2": 0.0}
+        # the handle is "the object" (site object0); start 0.15 above the usual height
         FetchScene.__init__(
-            self, model_path=scene_file("drawer", WORLDBODY, EXTRA, gripper=True), has_object=True,
-            block_gripper=False, n_substeps=20, gripper_extra_height=0.3,
-            target_in_the_air=False, target_offset=0.0, obj_range=0.0, target_range=0.0,
-            distance_threshold=0.02, initial_qpos=initial_qpos, reward_type=reward_type,
-            **kwargs)
+            self, scene_file("drawer", WORLDBODY, EXTRA, gripper=True), has_object=True,
+            block_gripper=False, gripper_extra_height=0.3, distance_threshold=0.02,
+            reward_type=reward_type, **kwargs)
         EzPickle.__init__(self, reward_type=reward_type, **kwargs)
 
     def _reset_sim(self):

@@ -43,13 +43,10 @@ class InsertEnv(FetchScene, EzPickle):
     """Fetch inserts its closed gripper into a hole whose position changes every reset."""
 
     def __init__(self, reward_type: str = "sparse", **kwargs):
-        initial_qpos = {"robot0:slide0": 0.405, "robot0:slide1": 0.48, "robot0:slide2": 0.0}
         self.hole = np.array([1.3, 0.7])
         FetchScene.__init__(
-            self, model_path=scene_file("insert", WORLDBODY), has_object=False,
-            block_gripper=True, n_substeps=20, gripper_extra_height=0.2,
-            target_in_the_air=False, target_offset=0.0, obj_range=0.0, target_range=0.0,
-            distance_threshold=0.01, initial_qpos=initial_qpos, reward_type=reward_type,
+            self, scene_file("insert", WORLDBODY), has_object=False, block_gripper=True,
+            gripper_extra_height=0.2, distance_threshold=0.01, reward_type=reward_type,
             **kwargs)
         EzPickle.__init__(self, reward_type=reward_type, **kwargs)
 

@@ -72,6 +72,18 @@ class FetchScene(MujocoFetchEnv):
     """A Fetch env on our own scene. As in the original scenes, only boxes collide: the robot's
     mesh geoms pass through the furniture, and its finger boxes do the work."""
 
+    def __init__(self, model_path: str, has_object: bool, block_gripper: bool,
+                 gripper_extra_height: float, distance_threshold: float,
+                 reward_type: str = "sparse", **kwargs):
+        # the robot's usual base pose; goals and objects are the scene's own business
+        initial_qpos = {"robot0:slide0": 0.405, "robot0:slide1": 0.48, "robot0:slide2": 0.0}
+        super().__init__(
+            model_path=model_path, has_object=has_object, block_gripper=block_gripper,
+            n_substeps=20, gripper_extra_height=gripper_extra_height, target_in_the_air=False,
+            target_offset=0.0, obj_range=0.0, target_range=0.0,
+            distance_threshold=distance_threshold, initial_qpos=initial_qpos,
+            reward_type=reward_type, **kwargs)
+
     def _env_setup(self, initial_qpos):
         mesh = self.model.geom_type == mujoco.mjtGeom.mjGEOM_MESH
         self.model.geom_contype[mesh] = 0
