@@ -198,6 +198,10 @@ class Run:
                 logger.write(row)
                 checkpoint.save(self)
                 bar.set_postfix(test=f"{row['test_success']:.2f}", steps=self.env_steps)
+                if not cfg.progress:  # a plain line per epoch for logs of background runs
+                    print(f"epoch {self.epoch}/{self.epochs} env_steps {self.env_steps} "
+                          f"test_success {row['test_success']:.2f} wall {row['wall_s']:.0f}s",
+                          flush=True)
         finally:
             bar.close()
             logger.close()
