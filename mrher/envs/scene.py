@@ -18,7 +18,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-with contextlib.redirect_stdout(io.StringIO()):  # its import prints a notice about Adroit
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    # its import prints a notice about Adroit envs
     import gymnasium_robotics
     from gymnasium_robotics.envs.fetch.fetch_env import MujocoFetchEnv
 
