@@ -233,13 +233,23 @@ def cmd_table(args: argparse.Namespace) -> int:
         # (her, rher, mrher) and per-iteration timings (iher, mher), one job per core
         default = {"her": 27.0, "rher": 50.0, "mrher": 135.0, "iher": 55.0, "mher": 67.0}
         missing = missing_cells(root, specs.spec("table1"), default)
+        totals = []
+        for name in ("table1", "fig3", "fig4", "fig5"):
+            left = missing_cells(root, specs.spec(name), default)
+            hours = sum(m for _, m in left) / 60
+            totals.append(f"| `{name}` | {len(left)} | {hours:.1f} h | {hours / 2:.1f} h |")
         text = [
             "# Table 1: env steps to 0.9 / 0.95 mean test success", "",
             f"Made by `mrher table {root} --out {args.out}` from the committed CSVs. Cells: point "
             "estimate [95% percentile-bootstrap CI over seeds]; smoothed = trailing moving "
             f"average over {args.window} epochs. The paper's numbers are on the v1 tasks.", "",
-            table, "", "## Cells still missing (the `table1` sweep)", "",
-            *([f"- {m}" for m in missing] or ["- none"]), ""]
+            table, "", "## What is still missing", "",
+            "Runs not yet complete per sweep, and their estimated time on this machine (one "
+            "run per core; Drawer/Insert/PickAndPlace estimated from FetchPush's cost per "
+            "epoch, which they roughly share):", "",
+            "| sweep | runs left | one core | 2 cores |", "|---|---|---|---|", *totals, "",
+            "### Cells of Table 1 still missing", "",
+            *([f"- {m}" for m, _ in missing] or ["- none"]), ""]
         Path(args.out).write_text("\n".join(text))
         print(f"wrote {args.out}")
     return 0

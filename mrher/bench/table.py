@@ -34,10 +34,16 @@ class Curves:
     sec_per_epoch: float  # mean wall seconds per epoch, for time estimates
 
 
-def load(root: Path) -> list[Curves]:
-    """Every results/<label>/<env>/seed*/progress.csv group under `root`."""
+def load(root: Path, complete_only: bool = True) -> list[Curves]:
+    """Every results/<label>/<env>/seed*/progress.csv group under `root`. Runs still in
+    progress are left out by default: the seeds' curves are cut to their common length, so
+    one unfinished seed would shorten the whole group."""
+    from mrher.bench.sweep import is_complete
+
     groups: dict[tuple[str, str], list[Path]] = {}
     for path in sorted(root.glob("*/*/seed*/progress.csv")):
+        if complete_only and not is_complete(path.parent):
+            continue
         label, env = path.parts[-4], path.parts[-3]
         groups.setdefault((label, env), []).append(path)
     out = []
@@ -117,12 +123,13 @@ def markdown(curves: list[Curves], window: int = 3) -> str:
     return "\n".join(lines)
 
 
-def missing_cells(root: Path, jobs, default_sec_per_epoch: dict[str, float]) -> list[str]:
-    """Jobs of a spec whose run is not complete, with the estimated time on one core."""
+def missing_cells(root: Path, jobs,
+                  default_sec_per_epoch: dict[str, float]) -> list[tuple[str, float]]:
+    """Jobs of a spec whose run is not complete, with the estimated minutes on one core."""
     from mrher.bench.sweep import completed_epochs, is_complete
     from mrher.envs import get_spec
 
-    measured = {(c.label, c.env): c.sec_per_epoch for c in load(root)}
+    measured = {(c.label, c.env): c.sec_per_epoch for c in load(root, complete_only=False)}
     out = []
     for job in jobs:
         d = job.run_dir(root)
@@ -133,6 +140,7 @@ def missing_cells(root: Path, jobs, default_sec_per_epoch: dict[str, float]) -> 
             get_spec(job.env).epochs
         left = epochs - completed_epochs(d)
         sec = measured.get((job.label, job.env), default_sec_per_epoch.get(job.algo, 120.0))
-        out.append(f"{job.label} {job.env} seed {job.seed}: {left} of {epochs} epochs left, "
-                   f"~{left * sec / 60:.0f} min on one core")
+        minutes = left * sec / 60
+        out.append((f"{job.label} {job.env} seed {job.seed}: {left} of {epochs} epochs left, "
+                    f"~{minutes:.0f} min on one core", minutes))
     return out
