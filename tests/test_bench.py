@@ -68,7 +68,8 @@ def test_smoke_sweep_local_then_table_and_plot(tmp_path, capsys):
     text = report.read_text()
     for algo in ("her", "rher", "mrher"):
         assert f"| {algo} | FetchPush | 2 |" in text
-    assert "Cells still missing" in text and "iher FetchPickAndPlace seed 4" in text
+    assert "Cells of Table 1 still missing" in text and "iher FetchPickAndPlace seed 4" in text
+    assert "| `fig5` | 20 |" in text  # no fig5 run exists yet: all 4 x 5 left
     assert main(["plot", str(root), "--out", str(tmp_path / "figs")]) == 0
     assert (tmp_path / "figs" / "FetchPush.png").read_bytes()[:4] == b"\x89PNG"
 
