@@ -1,4 +1,5 @@
-"""`mrher train | eval | plot`: the command line. Bad input is one line on stderr, exit 2."""
+"""`mrher train | eval | record | export | plot | sweep | table`: the command line. Bad input
+is one line on stderr, exit code 2."""
 
 from __future__ import annotations
 
