@@ -7,9 +7,8 @@ g (E, T, goal_dim), actions (E, T, act_dim). Transition (e, t) is
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
+import torch
 
 
 class EpisodeBuffer:
@@ -43,20 +42,18 @@ class EpisodeBuffer:
         t = rng.integers(0, self.T, size=n)
         return ep, t
 
-    # --- checkpointing: only the filled slots are written ---------------------------------
-    def save(self, path: Path) -> None:
+    # --- checkpointing: only the filled slots are kept ------------------------------------
+    def state_dict(self) -> dict:
         n = self.size
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, obs=self.obs[:n], ag=self.ag[:n], g=self.g[:n], actions=self.actions[:n],
-                 n_stored=np.int64(self.n_stored))
-        tmp.replace(path)
+        return {"obs": torch.from_numpy(self.obs[:n]), "ag": torch.from_numpy(self.ag[:n]),
+                "g": torch.from_numpy(self.g[:n]), "actions": torch.from_numpy(self.actions[:n]),
+                "n_stored": self.n_stored}
 
-    def load(self, path: Path) -> None:
-        with np.load(path) as f:
-            n = f["obs"].shape[0]
-            if f["obs"].shape[1:] != self.obs.shape[1:] or n > self.max_episodes:
-                raise ValueError(f"replay buffer in {path} has shape {f['obs'].shape}, "
-                                 f"expected (<= {self.max_episodes}, {self.obs.shape[1:]})")
-            self.obs[:n], self.ag[:n], self.g[:n] = f["obs"], f["ag"], f["g"]
-            self.actions[:n] = f["actions"]
-            self.n_stored = int(f["n_stored"])
+    def load_state_dict(self, state: dict) -> None:
+        n = state["obs"].shape[0]
+        if tuple(state["obs"].shape[1:]) != self.obs.shape[1:] or n > self.max_episodes:
+            raise ValueError(f"replay buffer shape {tuple(state['obs'].shape)}, expected "
+                             f"(<= {self.max_episodes}, {self.obs.shape[1:]})")
+        for k in ("obs", "ag", "g", "actions"):
+            getattr(self, k)[:n] = state[k].numpy()
+        self.n_stored = int(state["n_stored"])

@@ -33,8 +33,6 @@ def _env_rng(env) -> dict:
 
 
 def save(run: Run) -> None:
-    b = run.buffer
-    n = b.size
     state = {
         "format": FORMAT,
         "config": run.cfg.to_dict(),
@@ -44,9 +42,7 @@ def save(run: Run) -> None:
         "rng": run.rng.bit_generator.state,
         "env_rng": _env_rng(run.env), "test_env_rng": _env_rng(run.test_env),
         "torch_rng": torch.get_rng_state(),
-        "buffer": {"obs": torch.from_numpy(b.obs[:n]), "ag": torch.from_numpy(b.ag[:n]),
-                   "g": torch.from_numpy(b.g[:n]), "actions": torch.from_numpy(b.actions[:n]),
-                   "n_stored": b.n_stored},
+        "buffer": run.buffer.state_dict(),
     }
     path = run.run_dir / FILE
     tmp = path.with_suffix(".tmp")
@@ -79,13 +75,7 @@ def restore(run: Run, state: dict) -> None:
         run.agent.load_state_dict(state["agent"])
         if run.model is not None:
             run.model.load_state_dict(state["model"])
-        buf = state["buffer"]
-        n = buf["obs"].shape[0]
-        if buf["obs"].shape[1:] != run.buffer.obs.shape[1:] or n > run.buffer.max_episodes:
-            raise ValueError(f"replay buffer shape {tuple(buf['obs'].shape)}")
-        for k in ("obs", "ag", "g", "actions"):
-            getattr(run.buffer, k)[:n] = buf[k].numpy()
-        run.buffer.n_stored = int(buf["n_stored"])
+        run.buffer.load_state_dict(state["buffer"])
     except (KeyError, RuntimeError, ValueError) as e:
         raise CheckpointError(f"checkpoint does not fit this run: {e}") from None
     run.rng.bit_generator.state = state["rng"]
