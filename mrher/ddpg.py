@@ -18,18 +18,9 @@ import torch
 from torch import nn
 
 from mrher.config import Config
+from mrher.nets import FusedAdam, mlp
 from mrher.normalizer import Normalizer
 from mrher.relabel import Batch
-
-
-def mlp(inp: int, out: int, hidden: int, layers: int) -> nn.Sequential:
-    """`layers` hidden ReLU layers of `hidden` units, then a linear output."""
-    mods: list[nn.Module] = []
-    for i in range(layers):
-        # in place: one memory pass less per layer; autograd keeps the output it needs
-        mods += [nn.Linear(inp if i == 0 else hidden, hidden), nn.ReLU(inplace=True)]
-    mods.append(nn.Linear(hidden, out))
-    return nn.Sequential(*mods)
 
 
 class Actor(nn.Module):
@@ -50,11 +41,6 @@ class Critic(nn.Module):
     def forward(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """(B, inp), (B, act_dim) -> Q (B, 1)."""
         return self.net(torch.cat([x, a], dim=1))
-
-
-def _adam(params, lr: float) -> torch.optim.Adam:
-    # the fused CPU kernel does the whole step in one pass: a large share of a small update
-    return torch.optim.Adam(params, lr=lr, fused=True)
 
 
 class DDPG:
@@ -80,8 +66,9 @@ class DDPG:
         self.critic_target.load_state_dict(self.critic.state_dict())
         for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
             p.requires_grad_(False)
-        self.actor_opt = _adam(self.actor.parameters(), cfg.lr_actor)
-        self.critic_opt = _adam(self.critic.parameters(), cfg.lr_critic)
+        self._actor_params = list(self.actor.parameters())
+        self.actor_opt = FusedAdam(self.actor.parameters(), cfg.lr_actor)
+        self.critic_opt = FusedAdam(self.critic.parameters(), cfg.lr_critic)
         self.clip_return = 1.0 / (1.0 - cfg.gamma)
         self._zero_goal = np.zeros(goal_dim, np.float32)
 
@@ -132,21 +119,19 @@ class DDPG:
             y = (r + cfg.gamma * q2).clamp_(-self.clip_return, 0.0)
         q = self.critic(x, a)
         critic_loss = (q - y).pow(2).mean()
-        self.critic_opt.zero_grad(set_to_none=True)
+        self.critic_opt.zero_grad()
         critic_loss.backward()
         self.critic_opt.step()
 
         pi = self.actor(x)
-        # the actor step needs no critic weight gradients: freeze the critic while it runs
-        self.critic.requires_grad_(False)
         actor_loss = -self.critic(x, pi).mean() + cfg.action_l2 * pi.pow(2).mean()
         if cfg.gcsl_alpha > 0 and batch.relabeled.any():
             # MHER's supervised term: imitate the real action for the relabeled goal
             m = torch.from_numpy(batch.relabeled)
             actor_loss = actor_loss + cfg.gcsl_alpha * (pi[m] - a[m]).pow(2).sum(1).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.critic.requires_grad_(True)
+        self.actor_opt.zero_grad()
+        # gradients for the actor only: autograd then skips the critic's weight gradients
+        actor_loss.backward(inputs=self._actor_params)
         self.actor_opt.step()
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
                 "mean_q": q.mean().item()}

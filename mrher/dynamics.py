@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from mrher.ddpg import mlp
+from mrher.nets import FusedAdam, mlp
 from mrher.normalizer import Normalizer
 
 
@@ -21,7 +21,7 @@ class DynamicsEnsemble:
                  norm_clip: float = 5.0) -> None:
         self.models = nn.ModuleList(
             [mlp(obs_dim + act_dim, obs_dim, hidden, layers) for _ in range(members)])
-        self.opts = [torch.optim.Adam(m.parameters(), lr=lr, fused=True) for m in self.models]
+        self.opts = [FusedAdam(m.parameters(), lr) for m in self.models]
         self.s_norm = Normalizer(obs_dim, norm_eps, norm_clip)
         # deltas are small and never clipped: a clip would bound the predictable motion
         self.d_norm = Normalizer(obs_dim, 1e-6, np.inf)
@@ -46,7 +46,7 @@ class DynamicsEnsemble:
         """One Adam step of one random member on real transitions (B, .). Returns its loss."""
         member = int(rng.integers(len(self.models)))
         loss = self.loss(obs, actions, obs2, member)
-        self.opts[member].zero_grad(set_to_none=True)
+        self.opts[member].zero_grad()
         loss.backward()
         self.opts[member].step()
         return loss.item()
