@@ -14,6 +14,7 @@ import torch
 
 from mrher.config import Config
 from mrher.ddpg import DDPG
+from mrher.episode import run_episode
 
 FORMAT = "mrher-policy-1"
 
@@ -53,14 +54,8 @@ def evaluate(policy: Policy, episodes: int, seed: int) -> float:
     from mrher.envs import make_env
 
     env = make_env(policy.env_name)
-    wins = 0.0
-    for e in range(episodes):
-        od, _ = env.reset(seed=seed + e)
-        info: dict = {}
-        for _ in range(env.spec.max_episode_steps):
-            od, _, _, _, info = env.step(policy.act(od["observation"], od["desired_goal"]))
-        wins += float(info["is_success"])
-    return wins / episodes
+    return sum(run_episode(env, policy.act, seed=seed + e).success
+               for e in range(episodes)) / episodes
 
 
 class Policy:

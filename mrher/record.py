@@ -53,6 +53,7 @@ def record(policy, episodes: int, out: Path, size: int = 240, fps: int = 25,
     import imageio.v2 as imageio
 
     from mrher.envs import make_env
+    from mrher.episode import run_episode
 
     if out.suffix not in (".mp4", ".gif"):
         raise ConfigError(f"--out {out}: the file must end in .mp4 or .gif")
@@ -64,15 +65,8 @@ def record(policy, episodes: int, out: Path, size: int = 240, fps: int = 25,
     kwargs = {"fps": fps} if out.suffix == ".mp4" else {"duration": 1000 / fps, "loop": 0}
     with imageio.get_writer(out, **kwargs) as writer:
         for e in range(episodes):
-            od, _ = env.reset(seed=seed + e)
-            writer.append_data(np.asarray(env.render()))
-            frames += 1
-            done = False
-            while not done:
-                od, _, term, trunc, _ = env.step(policy.act(od["observation"],
-                                                            od["desired_goal"]))
-                writer.append_data(np.asarray(env.render()))
+            for frame in run_episode(env, policy.act, seed=seed + e, render=True).frames:
+                writer.append_data(frame)
                 frames += 1
-                done = term or trunc
     env.close()
     return frames

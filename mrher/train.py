@@ -23,6 +23,7 @@ from mrher.config import Config
 from mrher.ddpg import DDPG
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
+from mrher.episode import Episode, run_episode
 from mrher.explore import explore_action, test_action
 from mrher.imagine import curiosity, imagine_batch, mix
 from mrher.logger import EpochLogger
@@ -141,28 +142,20 @@ class Run:
         self.agent.update_targets()
 
     # --- evaluation -----------------------------------------------------------------------
-    def evaluate(self, episodes: int, j: int | None = None) -> tuple[float, np.ndarray,
-                                                                      np.ndarray]:
-        """Success rate of subtask j's deterministic policy (default: the task), and the
-        real test trajectories (obs (E, T+1, d), actions (E, T, a)) for model diagnostics."""
+    def evaluate(self, episodes: int, j: int | None = None) -> tuple[float, list[Episode]]:
+        """Success rate of subtask j's deterministic policy (default: the task) on the test
+        env, and its episodes (real trajectories, for the model diagnostics)."""
         dec = self.dec
         sub = dec.subtasks[-1 if j is None else j]
-        obs = np.empty((episodes, self.T + 1, self.obs_dim), np.float32)
-        acts = np.empty((episodes, self.T, self.act_dim), np.float32)
-        wins = 0.0
-        for e in range(episodes):
-            od, _ = self.test_env.reset()
-            for t in range(self.T):
-                obs[e, t] = od["observation"]
-                acts[e, t] = test_action(self.agent, dec, obs[e, t], od["desired_goal"], j)
-                od, _, _, _, info = self.test_env.step(acts[e, t])
-            obs[e, self.T] = od["observation"]
-            if j is None:
-                wins += float(info["is_success"])
-            else:
-                o = od["observation"]
-                wins += float(sub.reward(sub.achieved(o), sub.goal(o, od["desired_goal"])) == 0)
-        return wins / max(episodes, 1), obs, acts
+        eps = [run_episode(self.test_env, lambda o, g: test_action(self.agent, dec, o, g, j))
+               for _ in range(episodes)]
+        if j is None:
+            wins = sum(e.success for e in eps)
+        else:  # the subtask's own success at the end of the episode
+            wins = sum(float(sub.reward(sub.achieved(e.last["observation"]),
+                                        sub.goal(e.last["observation"],
+                                                 e.last["desired_goal"])) == 0) for e in eps)
+        return wins / max(episodes, 1), eps
 
     # --- the loop -------------------------------------------------------------------------
     def columns(self) -> list[str]:
@@ -227,7 +220,7 @@ class Run:
             bar.update(1)
         self.epoch += 1
         row: dict[str, float] = {"epoch": self.epoch, "env_steps": self.env_steps}
-        row["test_success"], obs, acts = self.evaluate(cfg.test_episodes)
+        row["test_success"], test_eps = self.evaluate(cfg.test_episodes)
         for j, sub in enumerate(self.dec.subtasks[:-1]):
             row[f"test_success_{sub.name}"] = self.evaluate(cfg.subtask_test_episodes, j)[0]
         for k, v in log.items():
@@ -235,9 +228,10 @@ class Run:
         if self.dec.n_subtasks > 1:
             for i, frac in enumerate(stages / stages.sum()):
                 row[f"stage_frac_{i}"] = float(frac)
-        if self.model is not None and len(obs):
+        if self.model is not None and test_eps:
             row["model_err_1step"], row["model_err_nstep"] = self.model.rollout_error(
-                obs, acts, self.spec.achieved, cfg.rollout_steps)
+                np.stack([e.obs for e in test_eps]), np.stack([e.actions for e in test_eps]),
+                self.spec.achieved, cfg.rollout_steps)
         self.wall_s += time.perf_counter() - start
         row["wall_s"] = round(self.wall_s, 2)
         row["updates_per_s"] = round(n_updates / max(update_s, 1e-9), 1)
