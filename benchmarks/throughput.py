@@ -99,7 +99,22 @@ def bench_update(tmp: Path, quick: bool) -> dict:
     upd = best_ms(lambda: run.agent.update(batch, 0), reps, inner)
     mm = best_ms(matmuls, reps, inner)
     return {"update_ms": upd, "matmul_ms": mm, "n_matmuls": len(mats),
-            "update_vs_matmul": upd / mm}
+            "update_vs_matmul": upd / mm,
+            "update_profile_ms": profile_update(lambda: run.agent.update(batch, 0), inner)}
+
+
+def profile_update(update, n: int) -> dict[str, float]:
+    """Where one update's time goes: self CPU time per update of its costliest operators
+    under torch.profiler (which adds its own overhead: read the shares, not the sum)."""
+    from torch.profiler import profile
+
+    with profile() as prof:
+        for _ in range(n):
+            update()
+    ops = sorted(prof.key_averages(), key=lambda e: -e.self_cpu_time_total)
+    top = {e.key: e.self_cpu_time_total / n / 1e3 for e in ops[:8]}
+    top["(all other operators)"] = sum(e.self_cpu_time_total for e in ops[8:]) / n / 1e3
+    return top
 
 
 def bench_iteration(tmp: Path, quick: bool) -> dict:
@@ -201,6 +216,10 @@ def main() -> None:
         f"| SB3 DDPG + HerReplayBuffer, same settings | {res['sb3_epoch_s']:.1f} s |",
         f"| **epoch_vs_sb3** (target <= 0.6) | **{res['epoch_vs_sb3']:.2f}** |",
     ]
+    md += ["", "Where one update's time goes (torch.profiler, self CPU time per update; the "
+           "matrix multiplies inside the update run slower than alone, their data is colder):",
+           "", "| operator | ms |", "|---|---|"]
+    md += [f"| `{k}` | {v:.3f} |" for k, v in res["update_profile_ms"].items()]
     (out / "throughput.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
 
