@@ -99,6 +99,8 @@ class Config:
     """Gaussian noise on the rollout policy's actions."""
     fr_next_subtask: bool = False
     """FR rolls out with the next subtask's policy instead of the trained subtask's."""
+    fr_reset_threshold: float = 0.0
+    """Eq. 4.4's goal-reset distance (m): 0 = the subtask's reward threshold, < 0 = no reset."""
     mbr_steps: int = 5
     """Horizon of MHER's model-based relabeling rollout from s_{t+1}."""
     gcsl_alpha: float = 0.0

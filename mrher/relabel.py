@@ -114,6 +114,7 @@ class Foresight:
     steps: int = 3
     noise: float = 0.2
     next_subtask: bool = False
+    reset_threshold: float = 0.0  # 0: subtask j's reward threshold; < 0: never reset
 
     def __call__(self, buf, ep, t, goal, j, rng):
         k = future_index(t, buf.T, rng)
@@ -125,8 +126,8 @@ class Foresight:
         states = virtual_states(start, pgoal, pj, self.steps, self.policy, self.model,
                                 self.noise, rng, use_target=False)
         # phi of the trained subtask j, whichever policy drove the rollout
-        goals, reset = reset_goals(self.dec.subtasks[j].achieved(states),
-                                   self.dec.subtasks[j].threshold)
+        sub = self.dec.subtasks[j]
+        goals, reset = reset_goals(sub.achieved(states), self.reset_threshold or sub.threshold)
         pick = rng.integers(0, self.steps + 1, size=len(ep))
         new = goals[pick, np.arange(len(ep))]
         return new, {"fr_reset_frac": float(reset.mean()) if reset.size else 0.0}

@@ -70,7 +70,7 @@ class Run:
         policy, model = self.agent.act, self.model.predict
         if cfg.relabel == "foresight":
             return Foresight(self.dec, policy, model, cfg.rollout_steps, cfg.rollout_noise,
-                             cfg.fr_next_subtask)
+                             cfg.fr_next_subtask, cfg.fr_reset_threshold)
         return ModelBased(self.dec, policy, model, cfg.mbr_steps, cfg.rollout_noise)
 
     @property

@@ -123,6 +123,25 @@ def test_foresight_start_after_t_and_goals_on_real_trajectory(hand_buffer, hand_
     assert (k > t + 1).mean() > 0.5
 
 
+def test_foresight_reset_threshold_override(hand_buffer, hand_dec):
+    ep, t = hand_buffer.sample_index(np.random.default_rng(5), 2000)
+
+    def relabel(threshold):
+        fr = Foresight(hand_dec, zero_policy, ExactModel(hand_buffer), steps=3, noise=0.0,
+                       reset_threshold=threshold)
+        return fr(hand_buffer, ep, t, hand_buffer.g[ep, t], 1, np.random.default_rng(6))
+
+    # a threshold above every object step resets every virtual goal to phi(s_k): HER future
+    goals, stats = relabel(100.0)
+    assert stats["fr_reset_frac"] == 1.0
+    k = future_index(t, hand_buffer.T, np.random.default_rng(6))  # the same draw of s_k
+    np.testing.assert_array_equal(goals[:, 0], 10 * k)
+    # a negative threshold never resets, not even where the rollout stands still at T
+    goals, stats = relabel(-1.0)
+    assert stats["fr_reset_frac"] == 0.0
+    assert (goals[:, 0] / 10 > k).mean() > 0.5
+
+
 def test_mbr_starts_at_next_state(hand_buffer, hand_dec):
     rng = np.random.default_rng(4)
     seen = {}
