@@ -21,8 +21,15 @@ def _stock(net: nn.Sequential) -> nn.Sequential:
     return ref
 
 
-def _losses(net: nn.Module, x: torch.Tensor) -> torch.Tensor:
-    return net(x).pow(2).mean()
+def _step(net: nn.Module, opt: torch.optim.Optimizer, x: torch.Tensor) -> None:
+    """One optimizer step on a squared-output loss."""
+    opt.zero_grad()
+    net(x).pow(2).mean().backward()
+    opt.step()
+
+
+def _same(a: nn.Module, b: nn.Module) -> bool:
+    return all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
 
 
 def test_dense_mlp_and_fused_adam_match_linear_and_adam_bit_for_bit():
@@ -34,12 +41,9 @@ def test_dense_mlp_and_fused_adam_match_linear_and_adam_bit_for_bit():
     ref_opt = torch.optim.Adam(ref.parameters(), lr=1e-3, fused=True)
     for step in range(5):
         x = torch.randn(32, 13, generator=torch.Generator().manual_seed(step))
-        for n, o in ((net, opt), (ref, ref_opt)):
-            o.zero_grad()
-            _losses(n, x).backward()
-            o.step()
-    for p, q in zip(net.parameters(), ref.parameters(), strict=True):
-        assert torch.equal(p, q)
+        _step(net, opt, x)
+        _step(ref, ref_opt, x)
+    assert _same(net, ref)
     # the state is Adam's: a stock Adam state_dict loads and continues identically
     assert opt.state_dict()["state"][0]["step"].item() == 5
     opt2 = FusedAdam(net.parameters(), 1e-3)
@@ -55,15 +59,10 @@ def test_fused_adam_resumes_from_its_state_dict():
     oa = FusedAdam(a.parameters(), 1e-2)
     x = torch.randn(8, 5)
     for _ in range(3):
-        oa.zero_grad()
-        _losses(a, x).backward()
-        oa.step()
+        _step(a, oa, x)
     b.load_state_dict(a.state_dict())
     ob = FusedAdam(b.parameters(), 1e-2)
     ob.load_state_dict(copy.deepcopy(oa.state_dict()))
-    for n, o in ((a, oa), (b, ob)):
-        o.zero_grad()
-        _losses(n, x).backward()
-        o.step()
-    for p, q in zip(a.parameters(), b.parameters(), strict=True):
-        assert torch.equal(p, q)
+    _step(a, oa, x)
+    _step(b, ob, x)
+    assert _same(a, b)
