@@ -45,8 +45,8 @@ def best_ms(fn, repeats: int, inner: int) -> float:
     return min(times)
 
 
-def update_matmuls(inp: int, act: int, layers: int = 3) -> list[tuple[int, int, int]]:
-    """(m, k, n) of every matrix multiply in one DDPG update with 3x256 networks:
+def update_matmuls(inp: int, act: int, layers: int = 3) -> list[tuple[int, int, int, str]]:
+    """(m, k, n, kind) of every matrix multiply in one DDPG update with 3x256 networks:
     target actor and critic forward; critic forward, weight and input gradients; actor forward,
     critic forward on pi, input gradients back through the critic, actor weight and input
     gradients (the first layer needs no input gradient, except the critic's action input)."""
@@ -54,14 +54,14 @@ def update_matmuls(inp: int, act: int, layers: int = 3) -> list[tuple[int, int, 
     c_dims = [inp + act] + [H] * layers + [1]
 
     def fwd(d):
-        return [(B, i, o) for i, o in zip(d[:-1], d[1:], strict=True)]
+        return [(B, i, o, "fwd") for i, o in zip(d[:-1], d[1:], strict=True)]
 
     def dW(d):
-        return [(o, B, i) for i, o in zip(d[:-1], d[1:], strict=True)]
+        return [(o, B, i, "dW") for i, o in zip(d[:-1], d[1:], strict=True)]
 
     def dX(d, first):
         pairs = list(zip(d[:-1], d[1:], strict=True))
-        return [(B, o, i) for n, (i, o) in enumerate(pairs) if n > 0 or first]
+        return [(B, o, i, "dX") for n, (i, o) in enumerate(pairs) if n > 0 or first]
 
     return (fwd(a_dims) + fwd(c_dims)
             + fwd(c_dims) + dW(c_dims) + dX(c_dims, False)
@@ -88,18 +88,25 @@ def bench_update(tmp: Path, quick: bool) -> dict:
     ep, t = run.buffer.sample_index(rng, B)
     batch = sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t)
     inp = run.agent.actor.net[0].in_features
-    mats = [(torch.randn(m, k), torch.randn(k, n))
-            for m, k, n in update_matmuls(inp, run.act_dim)]
+    shapes = update_matmuls(inp, run.act_dim)
+    mats = [(torch.randn(m, k), torch.randn(k, n)) for m, k, n, _ in shapes]
+    # the same products with the operands laid out as backprop has them: weights are stored
+    # (out, in), so the forward multiplies by W^T and the weight gradient is g^T x
+    laid_out = [(torch.randn(m, k), torch.randn(n, k).t()) if kind == "fwd" else
+                (torch.randn(k, m).t(), torch.randn(k, n)) if kind == "dW" else
+                (torch.randn(m, k), torch.randn(k, n)) for m, k, n, kind in shapes]
 
-    def matmuls():
+    def matmuls(mats=mats):
         for a, b in mats:
             torch.mm(a, b)
 
     reps, inner = (3, 30) if quick else (7, 100)
     upd = best_ms(lambda: run.agent.update(batch, 0), reps, inner)
     mm = best_ms(matmuls, reps, inner)
+    mm_laid_out = best_ms(lambda: matmuls(laid_out), reps, inner)
     return {"update_ms": upd, "matmul_ms": mm, "n_matmuls": len(mats),
-            "update_vs_matmul": upd / mm,
+            "update_vs_matmul": upd / mm, "matmul_laid_out_ms": mm_laid_out,
+            "update_vs_matmul_laid_out": upd / mm_laid_out,
             "update_profile_ms": profile_update(lambda: run.agent.update(batch, 0), inner)}
 
 
@@ -209,6 +216,9 @@ def main() -> None:
         f"| one DDPG update, batch 256 | {res['update_ms']:.2f} ms |",
         f"| its {res['n_matmuls']} matrix multiplies alone | {res['matmul_ms']:.2f} ms |",
         f"| **update_vs_matmul** (target <= 1.3) | **{res['update_vs_matmul']:.2f}** |",
+        f"| the same multiplies with backprop's operand layouts (W^T, g^T x) | "
+        f"{res['matmul_laid_out_ms']:.2f} ms |",
+        f"| update vs those | {res['update_vs_matmul_laid_out']:.2f} |",
         f"| HER update iteration (sample + relabel + update) | {res['her_iteration_ms']:.2f} ms |",
         f"| MRHER update iteration (+ 2 model updates + FR) | {res['mrher_iteration_ms']:.2f} ms |",
         f"| **mrher_vs_her_iteration** | **{res['mrher_vs_her_iteration']:.2f}** |",
