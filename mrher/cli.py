@@ -98,7 +98,40 @@ def _versions() -> dict[str, str]:
         out["mrher"] = version("mrher")
     except Exception:
         pass
+    commit = _git_commit()
+    if commit:
+        out["mrher_commit"] = commit
     return out
+
+
+def _git_commit() -> str | None:
+    """The source checkout's commit (+ "-dirty" with uncommitted changes), if it is one."""
+    import subprocess
+
+    src = Path(__file__).resolve().parent
+    try:
+        def git(*a: str) -> str:
+            return subprocess.run(["git", *a], cwd=src, capture_output=True, text=True,
+                                  check=True, timeout=10).stdout.strip()
+
+        # dirty = the package's own sources changed (results files do not count)
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", ".")
+        return git("rev-parse", "HEAD") + ("-dirty" if dirty else "")
+    except Exception:
+        return None
+
+
+def _note_resume(run_dir: Path) -> None:
+    """Record in versions.json the commit a resumed run continues with, when it changed."""
+    path, commit = run_dir / "versions.json", _git_commit()
+    try:
+        versions = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return
+    seen = [versions.get("mrher_commit"), *versions.get("resumed_with", [])]
+    if commit and commit not in seen:
+        versions["resumed_with"] = [*versions.get("resumed_with", []), commit]
+        path.write_text(json.dumps(versions, indent=2) + "\n")
 
 
 def _lock(run_dir: Path):
@@ -136,6 +169,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         state = checkpoint.read(run_dir)
         run = Run(cfg, run_dir)
         checkpoint.restore(run, state)
+        _note_resume(run_dir)
     else:
         cfg = resolve(overrides)
         run_dir = Path(args.out or f"runs/{cfg.algo}/{cfg.env}/seed{cfg.seed}")

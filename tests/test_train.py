@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -11,7 +12,9 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 
+import mrher
 from conftest import TINY
 from mrher.algos import ALGOS
 from mrher.cli import main
@@ -55,6 +58,12 @@ def test_resume_equals_uninterrupted(tmp_path, algo, env):
     assert main(["train", "--resume", str(tmp_path / "resumed"), "--epochs", "2"]) == 0
     assert rows(tmp_path / "resumed") == rows(tmp_path / "straight")
     assert len(rows(tmp_path / "straight")) == 2
+    # the code a run was made with is on record (in a git checkout, as CI's clean clone is)
+    versions = json.loads((tmp_path / "resumed" / "versions.json").read_text())
+    assert versions["torch"] == torch.__version__
+    if (Path(mrher.__file__).parent.parent / ".git").exists():
+        assert len(versions["mrher_commit"].split("-")[0]) == 40
+        assert "resumed_with" not in versions  # resumed with the same code
 
 
 def test_sigkill_mid_epoch_loses_at_most_that_epoch(tmp_path):
