@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mrher.bench import specs, sweep
-from mrher.bench.table import Curves, bootstrap_steps, smooth, steps_to
+from mrher.bench.table import Curves, bootstrap_steps, per_seed, smooth, steps_to
 from mrher.cli import main
 
 
@@ -33,6 +33,13 @@ def test_bootstrap_ci_brackets_the_seeds():
     # a threshold nobody reaches: the upper bound is "not reached"
     c2 = Curves("x", "Env", steps, success * 0.5, c.seeds, 1.0)
     assert bootstrap_steps(c2, 0.95, window=1) == (np.inf, np.inf, np.inf)
+
+
+def test_per_seed_column_lists_each_seeds_own_crossing():
+    steps = np.arange(1, 5) * 2500.0
+    success = np.array([[0.1, 0.96, 1.0, 1.0], [0.1, 0.5, 0.9, 0.95], [0.0, 0.2, 0.4, 0.5]])
+    c = Curves("rher", "FetchPush", steps, success, ["seed0", "seed3", "seed7"], 1.0)
+    assert per_seed(c, 0.95) == "0: 5K, 3: 10K, 7: > 10K"
 
 
 def test_specs_name_every_paper_cell():

@@ -111,16 +111,24 @@ def cell(c: Curves, threshold: float, window: int) -> str:
 def markdown(curves: list[Curves], window: int = 3) -> str:
     lines = [
         "| algo | env | seeds | epochs | to 0.9 (raw) | to 0.95 (raw) | "
-        f"to 0.9 (smoothed, {window} ep) | to 0.95 (smoothed, {window} ep) | paper, to 0.95 |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"to 0.9 (smoothed, {window} ep) | to 0.95 (smoothed, {window} ep) | paper, to 0.95 | "
+        "each seed, to 0.95 (raw) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in curves:
         algo = c.label
         lines.append(
             f"| {algo} | {c.env} | {len(c.seeds)} | {len(c.steps)} | {cell(c, 0.9, 1)} | "
             f"{cell(c, 0.95, 1)} | {cell(c, 0.9, window)} | {cell(c, 0.95, window)} | "
-            f"{PAPER.get((algo, c.env), '')} |")
+            f"{PAPER.get((algo, c.env), '')} | {per_seed(c, 0.95)} |")
     return "\n".join(lines)
+
+
+def per_seed(c: Curves, threshold: float) -> str:
+    """Each seed's own first step at `threshold`, in seed order: the spread behind the mean."""
+    last = c.steps[-1]
+    return ", ".join(f"{name.removeprefix('seed')}: {fmt_k(steps_to(c.steps, s, threshold), last)}"
+                     for name, s in zip(c.seeds, c.success, strict=True))
 
 
 def missing_cells(root: Path, jobs,
