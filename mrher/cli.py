@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import platform
 import shlex
 import sys
 from pathlib import Path
 
+from mrher import provenance
 from mrher.algos import ALGOS, RELABELERS
 from mrher.config import COSMETIC_FIELDS, Config, ConfigError, field_docs
 
@@ -82,58 +81,6 @@ def resolve(overrides: dict) -> Config:
     return cfg
 
 
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import mujoco
-    import numpy
-    import torch
-
-    out = {"python": platform.python_version(), "torch": torch.__version__,
-           "numpy": numpy.__version__, "gymnasium": gymnasium.__version__,
-           "mujoco": mujoco.__version__}
-    try:
-        from importlib.metadata import version
-
-        out["gymnasium-robotics"] = version("gymnasium-robotics")
-        out["mrher"] = version("mrher")
-    except Exception:
-        pass
-    commit = _git_commit()
-    if commit:
-        out["mrher_commit"] = commit
-    return out
-
-
-def _git_commit() -> str | None:
-    """The source checkout's commit (+ "-dirty" with uncommitted changes), if it is one."""
-    import subprocess
-
-    src = Path(__file__).resolve().parent
-    try:
-        def git(*a: str) -> str:
-            return subprocess.run(["git", *a], cwd=src, capture_output=True, text=True,
-                                  check=True, timeout=10).stdout.strip()
-
-        # dirty = the package's own sources changed (results files do not count)
-        dirty = git("status", "--porcelain", "--untracked-files=no", "--", ".")
-        return git("rev-parse", "HEAD") + ("-dirty" if dirty else "")
-    except Exception:
-        return None
-
-
-def _note_resume(run_dir: Path) -> None:
-    """Record in versions.json the commit a resumed run continues with, when it changed."""
-    path, commit = run_dir / "versions.json", _git_commit()
-    try:
-        versions = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        return
-    seen = [versions.get("mrher_commit"), *versions.get("resumed_with", [])]
-    if commit and commit not in seen:
-        versions["resumed_with"] = [*versions.get("resumed_with", []), commit]
-        path.write_text(json.dumps(versions, indent=2) + "\n")
-
-
 def _lock(run_dir: Path):
     """An exclusive lock on the run directory for this process's lifetime (released by the
     OS even on SIGKILL): the same run never trains twice at once."""
@@ -169,7 +116,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         state = checkpoint.read(run_dir)
         run = Run(cfg, run_dir)
         checkpoint.restore(run, state)
-        _note_resume(run_dir)
+        provenance.note_resume(run_dir)
     else:
         cfg = resolve(overrides)
         run_dir = Path(args.out or f"runs/{cfg.algo}/{cfg.env}/seed{cfg.seed}")
@@ -181,7 +128,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config.json").write_text(cfg.to_json() + "\n")
         (run_dir / "command.txt").write_text("mrher " + shlex.join(argv) + "\n")
-        (run_dir / "versions.json").write_text(json.dumps(_versions(), indent=2) + "\n")
+        provenance.write(run_dir)
         run = Run(cfg, run_dir)
     run.train()
     lock.close()
