@@ -65,19 +65,30 @@ class Future:
         return self.dec.subtasks[j].achieved(buf.obs[ep, k]), {}
 
 
-def virtual_states(start: np.ndarray, goal: np.ndarray, j: int, steps: int, policy: PolicyFn,
-                   model: ModelFn, noise: float, rng: np.random.Generator,
-                   use_target: bool) -> np.ndarray:
-    """Roll the model `steps` steps from `start` (B, obs_dim) with subtask j's policy, goal
-    `goal` and Gaussian action noise. Returns the n+1 virtual states (steps+1, B, obs_dim)."""
-    s = start
-    states = [s]
-    for _ in range(steps):
-        a = policy(s, goal, j, use_target)
+def virtual_goals(start: np.ndarray, goal: np.ndarray, j: int, pick: np.ndarray,
+                  achieved: Callable[[np.ndarray], np.ndarray], policy: PolicyFn,
+                  model: ModelFn, noise: float, rng: np.random.Generator,
+                  use_target: bool) -> np.ndarray:
+    """phi along model rollouts from `start` (B, obs_dim), driven by subtask j's policy with
+    goal `goal` and Gaussian action noise. Returns (max(pick)+1, B, goal_dim): row b holds
+    phi(s'_0..s'_pick[b]) and NaN after.
+
+    The relabelers choose the state `pick` (uniform over the n+1) before rolling out, so each
+    row is rolled only as far as its chosen state: the same distribution as rolling all n
+    steps and choosing afterwards, at about half the model calls.
+    """
+    steps = int(pick.max()) if len(pick) else 0
+    g0 = achieved(start)
+    out = np.full((steps + 1, *g0.shape), np.nan, np.float32)
+    out[0] = g0
+    s, rows = start.copy(), np.arange(len(start))
+    for step in range(1, steps + 1):
+        rows = rows[pick[rows] >= step]  # the rows whose chosen state lies this far out
+        a = policy(s[rows], goal[rows], j, use_target)
         a = np.clip(a + noise * rng.standard_normal(a.shape).astype(np.float32), -1.0, 1.0)
-        s = model(s, a)
-        states.append(s)
-    return np.stack(states)
+        s[rows] = model(s[rows], a)
+        out[step, rows] = achieved(s[rows])
+    return out
 
 
 def reset_goals(goals: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
@@ -85,7 +96,8 @@ def reset_goals(goals: np.ndarray, threshold: float) -> tuple[np.ndarray, np.nda
 
     A predicted goal phi(s'_{k+l+1}) within `threshold` of its predecessor phi(s'_{k+l}) is
     reset to phi(s'_k): near-duplicate goals add no diversity and dilute positive rewards.
-    Distances are between the model's predictions, before any reset. We compare the L2
+    Distances are between the model's predictions, before any reset; entries left NaN (past
+    a row's chosen state, never rolled out) are never reset. We compare the L2
     distance with the reward threshold (the paper writes ||.||^2; against a 0.05 m threshold
     that would reset every step, which is FR with no foresight at all).
     Returns the reset goals and the (n, B) reset mask.
@@ -105,7 +117,8 @@ class Foresight:
     2. roll out n steps in the model with the newest policy + noise, conditioned on the
        transition's subtask and goal (or, with `next_subtask`, on the next subtask's policy);
     3. reset near-duplicate goals to phi(s_k);
-    4. take one of the n+1 virtual states uniformly; its phi is the new goal.
+    4. take one of the n+1 virtual states uniformly; its phi is the new goal (the choice is
+       drawn first, so each rollout stops at its chosen state: `virtual_goals`).
     """
 
     dec: Decomposition
@@ -123,14 +136,15 @@ class Foresight:
         if self.next_subtask and j + 1 < self.dec.n_subtasks:
             pj = j + 1
             pgoal = self.dec.subtasks[pj].goal(start, buf.g[ep, t])
-        states = virtual_states(start, pgoal, pj, self.steps, self.policy, self.model,
-                                self.noise, rng, use_target=False)
+        pick = rng.integers(0, self.steps + 1, size=len(ep))
         # phi of the trained subtask j, whichever policy drove the rollout
         sub = self.dec.subtasks[j]
-        goals, reset = reset_goals(sub.achieved(states), self.reset_threshold or sub.threshold)
-        pick = rng.integers(0, self.steps + 1, size=len(ep))
+        traj = virtual_goals(start, pgoal, pj, pick, sub.achieved, self.policy, self.model,
+                             self.noise, rng, use_target=False)
+        goals, reset = reset_goals(traj, self.reset_threshold or sub.threshold)
+        rolled = ~np.isnan(traj[1:, :, 0])  # the predicted goals that were computed
         new = goals[pick, np.arange(len(ep))]
-        return new, {"fr_reset_frac": float(reset.mean()) if reset.size else 0.0}
+        return new, {"fr_reset_frac": float(reset[rolled].mean()) if rolled.any() else 0.0}
 
 
 @dataclass
@@ -146,11 +160,10 @@ class ModelBased:
 
     def __call__(self, buf, ep, t, goal, j, rng):
         start = buf.obs[ep, t + 1]
-        states = virtual_states(start, goal, j, self.steps, self.policy, self.model,
-                                self.noise, rng, use_target=True)
-        goals = self.dec.subtasks[j].achieved(states)
         pick = rng.integers(0, self.steps + 1, size=len(ep))
-        return goals[pick, np.arange(len(ep))], {}
+        traj = virtual_goals(start, goal, j, pick, self.dec.subtasks[j].achieved, self.policy,
+                             self.model, self.noise, rng, use_target=True)
+        return traj[pick, np.arange(len(ep))], {}
 
 
 def sample_batch(buf: EpisodeBuffer, dec: Decomposition, j: int, relabeler: Relabeler | None,

@@ -8,6 +8,7 @@ from mrher.relabel import (
     future_index,
     reset_goals,
     sample_batch,
+    virtual_goals,
 )
 
 
@@ -142,19 +143,39 @@ def test_foresight_reset_threshold_override(hand_buffer, hand_dec):
     assert (goals[:, 0] / 10 > k).mean() > 0.5
 
 
+def test_virtual_goals_roll_each_row_to_its_chosen_state(hand_buffer, hand_dec):
+    rng = np.random.default_rng(7)
+    ep, t = hand_buffer.sample_index(rng, 400)
+    start = hand_buffer.obs[ep, t]
+    pick = rng.integers(0, 4, size=400)
+    traj = virtual_goals(start, hand_buffer.g[ep, t], 1, pick, hand_dec.subtasks[1].achieved,
+                         zero_policy, ExactModel(hand_buffer), 0.0, rng, use_target=False)
+    assert traj.shape == (4, 400, 3)
+    steps = np.arange(4)[:, None]
+    # phi of the real successors up to each row's pick (the exact model clamps at T) ...
+    real = 10 * np.minimum(t[None] + steps, hand_buffer.T)
+    np.testing.assert_array_equal(traj[:, :, 0][steps <= pick], real[steps <= pick])
+    # ... and nothing rolled past it
+    assert np.isnan(traj[:, :, 0][steps > pick]).all()
+
+
 def test_mbr_starts_at_next_state(hand_buffer, hand_dec):
     rng = np.random.default_rng(4)
     seen = {}
 
     def recording_policy(obs, goal, j, target):
-        seen.setdefault("first", obs.copy())
+        seen.setdefault("first", (obs.copy(), goal[:, 0].astype(int)))
         seen["target"] = target
         return zero_policy(obs, goal, j, target)
 
     mbr = ModelBased(hand_dec, recording_policy, ExactModel(hand_buffer), steps=5, noise=0.0)
-    ep, t = hand_buffer.sample_index(rng, 500)
-    goals, _ = mbr(hand_buffer, ep, t, hand_buffer.g[ep, t], 1, rng)
-    np.testing.assert_array_equal(seen["first"], hand_buffer.obs[ep, t + 1])
+    ep, t = hand_buffer.sample_index(rng, 600)
+    row_ids = np.repeat(np.arange(600, dtype=np.float32)[:, None], 3, 1)  # goal = row number
+    goals, _ = mbr(hand_buffer, ep, t, row_ids, 1, rng)
+    # the first model step starts, for every row that is rolled at all, at its s_{t+1}
+    first, rows = seen["first"]
+    np.testing.assert_array_equal(first, hand_buffer.obs[ep[rows], t[rows] + 1])
+    assert 0.75 < len(rows) / 600 < 0.92  # the 5 of 6 rows whose chosen state is past s_{t+1}
     assert seen["target"] is True  # MHER rolls out with the target policy
     k = goals[:, 0] / 10
     assert (k >= t + 1).all() and (k <= np.minimum(t + 6, hand_buffer.T)).all()
