@@ -38,13 +38,8 @@ def plot_runs(run_dirs: list[Path], out: Path, column: str = "test_success") -> 
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
-    for d in run_dirs:
+    for d, label in zip(run_dirs, run_labels(run_dirs), strict=True):
         steps, success = read_progress(d, column)
-        label = str(d)
-        cfg_path = d / "config.json"
-        if cfg_path.exists():
-            c = json.loads(cfg_path.read_text())
-            label = f"{c['algo']} {c['env']} seed {c['seed']}"
         ax.plot([s / 1000 for s in steps], success, label=label)
     style_success_axes(ax, column)
     fig.tight_layout()
@@ -52,3 +47,22 @@ def plot_runs(run_dirs: list[Path], out: Path, column: str = "test_success") -> 
     fig.savefig(out)
     plt.close(fig)
     return out
+
+
+def run_labels(run_dirs: list[Path]) -> list[str]:
+    """"algo env seed N", plus every other config field on which the runs differ (so that a
+    comparison of, say, two stage thresholds says which curve is which)."""
+    cfgs = [json.loads((d / "config.json").read_text()) if (d / "config.json").exists()
+            else None for d in run_dirs]
+    known = [c for c in cfgs if c]
+    differ = sorted(k for k in (known[0] if known else {})
+                    if k not in ("algo", "env", "seed", "progress", "tensorboard")
+                    and len({json.dumps(c.get(k)) for c in known}) > 1)
+    labels = []
+    for d, c in zip(run_dirs, cfgs, strict=True):
+        if c is None:
+            labels.append(str(d))
+            continue
+        extra = "".join(f", {k}={c.get(k)}" for k in differ)
+        labels.append(f"{c['algo']} {c['env']} seed {c['seed']}{extra}")
+    return labels

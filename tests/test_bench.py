@@ -111,3 +111,20 @@ def test_smoke_sweep_through_ray(tmp_path):
     assert sorted(what for _, what in results) == ["trained"] * 3
     for job in jobs:
         assert sweep.is_complete(job.run_dir(tmp_path))
+
+
+def test_run_labels_name_the_fields_that_differ(tmp_path):
+    from mrher.plot import run_labels
+
+    dirs = []
+    for name, seed, d in (("a", 0, 0.05), ("b", 1, 0.03)):
+        run = tmp_path / name
+        run.mkdir()
+        cfg = {"algo": "rher", "env": "FetchPush", "seed": seed, "stage_threshold": d,
+               "batch_size": 256, "progress": name == "a"}
+        (run / "config.json").write_text(json.dumps(cfg))
+        dirs.append(run)
+    (tmp_path / "c").mkdir()
+    assert run_labels([*dirs, tmp_path / "c"]) == [
+        "rher FetchPush seed 0, stage_threshold=0.05",
+        "rher FetchPush seed 1, stage_threshold=0.03", str(tmp_path / "c")]
