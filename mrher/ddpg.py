@@ -67,7 +67,7 @@ class DDPG:
         for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
             p.requires_grad_(False)
         self._actor_params = list(self.actor.parameters())
-        self.actor_opt = FusedAdam(self.actor.parameters(), cfg.lr_actor)
+        self.actor_opt = FusedAdam(self._actor_params, cfg.lr_actor)
         self.critic_opt = FusedAdam(self.critic.parameters(), cfg.lr_critic)
         self.clip_return = 1.0 / (1.0 - cfg.gamma)
         self._zero_goal = np.zeros(goal_dim, np.float32)
