@@ -94,3 +94,14 @@ def load_config(run_dir: Path) -> Config:
     except (json.JSONDecodeError, TypeError, ValueError) as e:
         raise CheckpointError(f"{path} is unreadable: {e}") from None
 
+
+
+def load_run(run_dir: Path) -> Run:
+    """A run as its last checkpoint left it, for analysis (nothing is written to run_dir)."""
+    from mrher.train import Run
+
+    cfg = load_config(run_dir)
+    cfg.tensorboard = False
+    run = Run(cfg, run_dir)
+    restore(run, read(run_dir))
+    return run

@@ -89,16 +89,15 @@ class Decomposition:
         return self.stage(obs) % 2 == 1
 
 
+def main_task(achieved: slice, reward: RewardFn, threshold: float) -> Subtask:
+    """The task itself: phi reads `achieved` from the observation, the goal is the episode's."""
+    return Subtask(name="task", achieved=lambda obs: obs[..., achieved],
+                   goal=lambda obs, g: g, reward=reward, threshold=threshold)
+
+
 def single_task(achieved: slice, reward: RewardFn, threshold: float) -> Decomposition:
     """No decomposition: the task's own goal only (HER, DDPG, MHER)."""
-    task = Subtask(
-        name="task",
-        achieved=lambda obs: obs[..., achieved],
-        goal=lambda obs, g: g,
-        reward=reward,
-        threshold=threshold,
-    )
-    return Decomposition(subtasks=(task,))
+    return Decomposition(subtasks=(main_task(achieved, reward, threshold),))
 
 
 def object_decomposition(
@@ -124,13 +123,5 @@ def object_decomposition(
         reward=sparse_reward(reach_threshold),
         threshold=reach_threshold,
     )
-    task = Subtask(
-        name="task",
-        achieved=lambda obs: obs[..., ag],
-        goal=lambda obs, g: g,
-        reward=task_reward,
-        threshold=task_threshold,
-    )
-    return Decomposition(
-        subtasks=(reach, task), gripper=gripper, objects=(obj,), stage_threshold=stage_threshold
-    )
+    return Decomposition(subtasks=(reach, main_task(ag, task_reward, task_threshold)),
+                         gripper=gripper, objects=(obj,), stage_threshold=stage_threshold)

@@ -12,8 +12,6 @@ episode's start (t = 0) and over all steps, and their correlation over steps.
 from __future__ import annotations
 
 import argparse
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -41,34 +39,28 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(1)
     for run_dir in args.run_dirs:
-        cfg = checkpoint.load_config(run_dir)
-        cfg.tensorboard = False
-        with tempfile.TemporaryDirectory() as tmp:  # a scratch copy: the run is only read
-            for name in ("config.json", checkpoint.FILE):
-                shutil.copy(run_dir / name, Path(tmp) / name)
-            run = Run(cfg, Path(tmp))
-            checkpoint.restore(run, checkpoint.read(Path(tmp)))
-            main_task, gamma = run.dec.subtasks[-1], cfg.gamma
+        run = checkpoint.load_run(run_dir)
+        main_task, gamma = run.dec.subtasks[-1], run.cfg.gamma
 
-            def act(o, g, run=run):
-                return test_action(run.agent, run.dec, o, g)
+        def act(o, g, run=run):
+            return test_action(run.agent, run.dec, o, g)
 
-            pred, real, wins = [], [], []
-            for _ in range(args.episodes):
-                ep = run_episode(run.test_env, act)
-                desired = np.asarray(ep.last["desired_goal"], np.float32)
-                q = q_values(run, ep.obs, desired)
-                T = len(ep.actions)
-                r = main_task.reward(main_task.achieved(ep.obs[1:]),
-                                     np.broadcast_to(desired, (T, len(desired))))
-                g = np.empty(T)
-                tail = q[T]  # bootstrap past the time limit
-                for t in reversed(range(T)):
-                    tail = r[t] + gamma * tail
-                    g[t] = tail
-                pred.append(q[:T])
-                real.append(g)
-                wins.append(ep.success)
+        pred, real, wins = [], [], []
+        for _ in range(args.episodes):
+            ep = run_episode(run.test_env, act)
+            desired = np.asarray(ep.last["desired_goal"], np.float32)
+            q = q_values(run, ep.obs, desired)
+            T = len(ep.actions)
+            r = main_task.reward(main_task.achieved(ep.obs[1:]),
+                                 np.broadcast_to(desired, (T, len(desired))))
+            g = np.empty(T)
+            tail = q[T]  # bootstrap past the time limit
+            for t in reversed(range(T)):
+                tail = r[t] + gamma * tail
+                g[t] = tail
+            pred.append(q[:T])
+            real.append(g)
+            wins.append(ep.success)
         pred, real = np.array(pred), np.array(real)
         corr = np.corrcoef(pred.ravel(), real.ravel())[0, 1]
         print(f"{run_dir}: success {np.mean(wins):.2f}; at t=0 Q {pred[:, 0].mean():.2f} vs "

@@ -11,8 +11,6 @@ moved. A guide policy that shoves the object off the table feeds the main task b
 from __future__ import annotations
 
 import argparse
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +19,6 @@ import torch
 from mrher import checkpoint
 from mrher.episode import run_episode
 from mrher.explore import test_action
-from mrher.train import Run
 
 
 def main() -> None:
@@ -31,26 +28,20 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(1)
     for run_dir in args.run_dirs:
-        cfg = checkpoint.load_config(run_dir)
-        cfg.tensorboard = False
-        with tempfile.TemporaryDirectory() as tmp:  # a scratch copy: the run is only read
-            for name in ("config.json", checkpoint.FILE):
-                shutil.copy(run_dir / name, Path(tmp) / name)
-            run = Run(cfg, Path(tmp))
-            checkpoint.restore(run, checkpoint.read(Path(tmp)))
-            reach, main_task = run.dec.subtasks[0], run.dec.subtasks[-1]
+        run = checkpoint.load_run(run_dir)
+        reach, main_task = run.dec.subtasks[0], run.dec.subtasks[-1]
 
-            def act(o, g, run=run):
-                return test_action(run.agent, run.dec, o, g, 0)
+        def act(o, g, run=run):
+            return test_action(run.agent, run.dec, o, g, 0)
 
-            final, closest, moved = [], [], []
-            for _ in range(args.episodes):
-                ep = run_episode(run.test_env, act)
-                dist = np.linalg.norm(reach.achieved(ep.obs) - reach.goal(ep.obs, None), axis=1)
-                obj = main_task.achieved(ep.obs)
-                final.append(dist[-1])
-                closest.append(dist.min())
-                moved.append(np.linalg.norm(obj[-1] - obj[0]))
+        final, closest, moved = [], [], []
+        for _ in range(args.episodes):
+            ep = run_episode(run.test_env, act)
+            dist = np.linalg.norm(reach.achieved(ep.obs) - reach.goal(ep.obs, None), axis=1)
+            obj = main_task.achieved(ep.obs)
+            final.append(dist[-1])
+            closest.append(dist.min())
+            moved.append(np.linalg.norm(obj[-1] - obj[0]))
         final, closest, moved = map(np.array, (final, closest, moved))
         print(f"{run_dir}: reach success {np.mean(final < reach.threshold):.2f}, final "
               f"distance median {np.median(final):.3f} m, closest median {np.median(closest):.3f}"

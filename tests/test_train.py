@@ -16,6 +16,7 @@ import torch
 
 import mrher
 from conftest import TINY
+from mrher import checkpoint
 from mrher.algos import ALGOS
 from mrher.cli import main
 
@@ -58,6 +59,11 @@ def test_resume_equals_uninterrupted(tmp_path, algo, env):
     assert main(["train", "--resume", str(tmp_path / "resumed"), "--epochs", "2"]) == 0
     assert rows(tmp_path / "resumed") == rows(tmp_path / "straight")
     assert len(rows(tmp_path / "straight")) == 2
+    # a finished run loads back for analysis, exactly where it stopped, writing nothing
+    before = sorted(p.name for p in (tmp_path / "resumed").iterdir())
+    run = checkpoint.load_run(tmp_path / "resumed")
+    assert (run.epoch, run.env_steps) == (2, int(rows(tmp_path / "resumed")[-1]["env_steps"]))
+    assert sorted(p.name for p in (tmp_path / "resumed").iterdir()) == before
     # the code a run was made with is on record (in a git checkout, as CI's clean clone is)
     versions = json.loads((tmp_path / "resumed" / "versions.json").read_text())
     assert versions["torch"] == torch.__version__
