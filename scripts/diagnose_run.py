@@ -22,15 +22,8 @@ import numpy as np
 import torch
 
 from mrher import checkpoint
-from mrher.episode import Episode, run_episode
-from mrher.explore import test_action
+from mrher.episode import Episode
 from mrher.train import Run
-
-
-def episodes_of(run: Run, j: int, n: int) -> list[Episode]:
-    """n deterministic test episodes of subtask j's policy."""
-    return [run_episode(run.test_env, lambda o, g: test_action(run.agent, run.dec, o, g, j))
-            for _ in range(n)]
 
 
 @torch.no_grad()
@@ -45,7 +38,7 @@ def q_values(run: Run, ep: Episode) -> np.ndarray:
 
 def q_calibration(run: Run, n: int) -> str:
     task, gamma = run.dec.subtasks[-1], run.cfg.gamma
-    eps = episodes_of(run, run.dec.n_subtasks - 1, n)
+    success, eps = run.evaluate(n)
     pred, real = [], []
     for ep in eps:
         q = q_values(run, ep)
@@ -60,7 +53,7 @@ def q_calibration(run: Run, n: int) -> str:
         real.append(g)
     pred, real = np.array(pred), np.array(real)
     corr = np.corrcoef(pred.ravel(), real.ravel())[0, 1]
-    return (f"success {np.mean([e.success for e in eps]):.2f}; Q at t=0 {pred[:, 0].mean():.2f} "
+    return (f"success {success:.2f}; Q at t=0 {pred[:, 0].mean():.2f} "
             f"vs return {real[:, 0].mean():.2f}; all steps Q {pred.mean():.2f} vs return "
             f"{real.mean():.2f}, correlation {corr:.2f}")
 
@@ -68,7 +61,7 @@ def q_calibration(run: Run, n: int) -> str:
 def guide_policy(run: Run, n: int) -> str:
     reach, task = run.dec.subtasks[0], run.dec.subtasks[-1]
     final, closest, moved = [], [], []
-    for ep in episodes_of(run, 0, n):
+    for ep in run.evaluate(n, 0)[1]:
         dist = np.linalg.norm(reach.achieved(ep.obs) - reach.goal(ep.obs, None), axis=1)
         obj = task.achieved(ep.obs)
         final.append(dist[-1])

@@ -11,31 +11,11 @@ Binomial(n, p) / n for n = 10 and n = 50, and the seed-mean's first crossing is 
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 import numpy as np
 
-
-def load(root: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Env steps (E,) and test success (S, E) of every complete seed under root."""
-    seeds, curves, steps = [], [], None
-    for path in sorted(root.glob("seed*/progress.csv")):
-        rows = list(csv.DictReader(path.open()))
-        s = np.array([float(r["env_steps"]) for r in rows])
-        if steps is not None and len(s) != len(steps):
-            continue  # an unfinished run
-        steps = s
-        curves.append([float(r["test_success"]) for r in rows])
-        seeds.append(path.parent.name)
-    return steps, np.array(curves), seeds
-
-
-def first_crossing(steps: np.ndarray, mean: np.ndarray, level: float) -> np.ndarray:
-    """Steps at which each curve (D, E) first reaches `level` (inf if never)."""
-    hit = mean >= level
-    first = np.where(hit.any(1), hit.argmax(1), -1)
-    return np.where(first >= 0, steps[np.maximum(first, 0)], np.inf)
+from mrher.bench.table import load, steps_to
 
 
 def main() -> None:
@@ -44,14 +24,17 @@ def main() -> None:
     p.add_argument("--draws", type=int, default=10000)
     p.add_argument("--level", type=float, default=0.95)
     args = p.parse_args()
-    steps, success, seeds = load(args.root)
+    # the group's complete seeds, as Table 1 reads them (root = RESULTS/ALGO/ENV)
+    (c,) = [c for c in load(args.root.parent.parent)
+            if (c.label, c.env) == (args.root.parent.name, args.root.name)]
+    steps, success, seeds = c.steps, c.success, c.seeds
     rng = np.random.default_rng(0)
     print(f"{args.root}: {len(seeds)} seeds ({', '.join(seeds)}), {len(steps)} epochs")
-    raw = first_crossing(steps, success.mean(0, keepdims=True), args.level)[0]
+    raw = steps_to(steps, success.mean(0), args.level)
     print(f"  committed curves (50 episodes): mean first reaches {args.level} at {raw:.0f}")
     for n in (10, 50):
         draws = rng.binomial(n, success, size=(args.draws, *success.shape)) / n
-        cross = first_crossing(steps, draws.mean(1), args.level)
+        cross = steps_to(steps, draws.mean(1), args.level)
         finite = cross[np.isfinite(cross)]
         q = np.percentile(finite, [10, 50, 90]) if len(finite) else [np.inf] * 3
         print(f"  resampled with {n:2d} test episodes: median {q[1]:.0f} "
