@@ -95,7 +95,6 @@ def load_config(run_dir: Path) -> Config:
         raise CheckpointError(f"{path} is unreadable: {e}") from None
 
 
-
 def load_run(run_dir: Path) -> Run:
     """A run as its last checkpoint left it, for analysis (nothing is written to run_dir)."""
     from mrher.train import Run

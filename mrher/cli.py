@@ -214,12 +214,13 @@ def cmd_table(args: argparse.Namespace) -> int:
         # one-core seconds per epoch where no run was measured yet: from our FetchPush runs
         # (her, rher, mrher) and per-iteration timings (iher, mher), one job per core
         default = {"her": 27.0, "rher": 50.0, "mrher": 135.0, "iher": 55.0, "mher": 67.0}
-        missing = missing_cells(root, specs.spec("table1"), default)
+        left = {name: missing_cells(root, specs.spec(name), default)
+                for name in ("table1", "fig3", "fig4", "fig5")}
+        missing = left["table1"]
         totals = []
-        for name in ("table1", "fig3", "fig4", "fig5"):
-            left = missing_cells(root, specs.spec(name), default)
-            hours = sum(m for _, m in left) / 60
-            totals.append(f"| `{name}` | {len(left)} | {hours:.1f} h | {hours / 2:.1f} h |")
+        for name, runs in left.items():
+            hours = sum(m for _, m in runs) / 60
+            totals.append(f"| `{name}` | {len(runs)} | {hours:.1f} h | {hours / 2:.1f} h |")
         text = [
             "# Table 1: env steps to 0.9 / 0.95 mean test success", "",
             f"Made by `mrher table {root} --out {args.out}` from the committed CSVs. Cells: point "

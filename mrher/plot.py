@@ -6,6 +6,8 @@ import csv
 import json
 from pathlib import Path
 
+from mrher.config import COSMETIC_FIELDS
+
 
 def read_progress(run_dir: Path, column: str = "test_success") -> tuple[list[float],
                                                                           list[float]]:
@@ -56,7 +58,7 @@ def run_labels(run_dirs: list[Path]) -> list[str]:
             else None for d in run_dirs]
     known = [c for c in cfgs if c]
     differ = sorted(k for k in (known[0] if known else {})
-                    if k not in ("algo", "env", "seed", "progress", "tensorboard")
+                    if k not in ("algo", "env", "seed", *COSMETIC_FIELDS)
                     and len({json.dumps(c.get(k)) for c in known}) > 1)
     labels = []
     for d, c in zip(run_dirs, cfgs, strict=True):
