@@ -188,7 +188,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
         if not d.is_dir():
             raise ConfigError(f"{d} is not a directory")
     if all((d / "progress.csv").exists() for d in dirs):
-        print(f"wrote {plot_runs(dirs, Path(args.out or 'success.png'), args.column)}")
+        columns = [c for c in args.column.split(",") if c]
+        print(f"wrote {plot_runs(dirs, Path(args.out or 'success.png'), columns)}")
         return 0
     from mrher.bench.figures import plot_root
 
@@ -325,7 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("run_dirs", nargs="+", metavar="DIR")
     pl.add_argument("--out", help="PNG for run dirs (success.png), folder for a results root")
     pl.add_argument("--column", default="test_success",
-                    help="progress.csv column to plot for run dirs (fr_reset_frac, mean_q, ...)")
+                    help="progress.csv column(s) to plot for run dirs, comma-separated: one "
+                    "panel each (test_success,fr_reset_frac,mean_q)")
     sw = sub.add_parser("sweep", help="run a named grid of resumable runs")
     sw.add_argument("spec", help="smoke | table1 | fig3 | fig4 | fig5")
     sw.add_argument("--root", default="results", help="results root (default: results)")

@@ -33,17 +33,40 @@ def style_success_axes(ax, ylabel: str = "test success") -> None:
     ax.legend(fontsize=7)
 
 
-def plot_runs(run_dirs: list[Path], out: Path, column: str = "test_success") -> Path:
+def plot_runs(run_dirs: list[Path], out: Path,
+              columns: str | list[str] = "test_success") -> Path:
+    """One panel per progress.csv column, one line per run. Seeds of the same configuration
+    share a colour and one legend entry, so "5 seeds of A against 5 of B" stays readable."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
-    for d, label in zip(run_dirs, run_labels(run_dirs), strict=True):
-        steps, success = read_progress(d, column)
-        ax.plot([s / 1000 for s in steps], success, label=label)
-    style_success_axes(ax, column)
+    columns = [columns] if isinstance(columns, str) else columns
+    fig, axes = plt.subplots(1, len(columns), figsize=(6 * len(columns), 4), dpi=120,
+                             squeeze=False)
+    groups = run_groups(run_dirs)
+    seeds: dict[str, list[str]] = {}
+    for d, group in zip(run_dirs, groups, strict=True):
+        c = _config(d)
+        seeds.setdefault(group, []).append(str(c["seed"]) if c else "?")
+    colours = {g: f"C{i % 10}" for i, g in enumerate(seeds)}
+    for ax, column in zip(axes[0], columns, strict=True):
+        seen = set()
+        have = [d for d in run_dirs if _has_column(d, column)]
+        if not have:  # the error names the columns there are
+            read_progress(run_dirs[0], column)
+        for d, group in zip(run_dirs, groups, strict=True):
+            if d not in have:  # e.g. fr_reset_frac: only FR runs log it
+                continue
+            steps, values = read_progress(d, column)
+            many = len(seeds[group]) > 1
+            label = None if group in seen else (
+                f"{group}, seed{'s' * many} {', '.join(seeds[group])}")
+            seen.add(group)
+            ax.plot([s / 1000 for s in steps], values, color=colours[group], label=label,
+                    alpha=0.7 if many else 1.0, lw=1.2)
+        style_success_axes(ax, column)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
@@ -51,20 +74,47 @@ def plot_runs(run_dirs: list[Path], out: Path, column: str = "test_success") -> 
     return out
 
 
-def run_labels(run_dirs: list[Path]) -> list[str]:
-    """"algo env seed N", plus every other config field on which the runs differ (so that a
-    comparison of, say, two stage thresholds says which curve is which)."""
-    cfgs = [json.loads((d / "config.json").read_text()) if (d / "config.json").exists()
-            else None for d in run_dirs]
-    known = [c for c in cfgs if c]
-    differ = sorted(k for k in (known[0] if known else {})
-                    if k not in ("algo", "env", "seed", *COSMETIC_FIELDS)
-                    and len({json.dumps(c.get(k)) for c in known}) > 1)
-    labels = []
-    for d, c in zip(run_dirs, cfgs, strict=True):
-        if c is None:
-            labels.append(str(d))
-            continue
-        extra = "".join(f", {k}={c.get(k)}" for k in differ)
-        labels.append(f"{c['algo']} {c['env']} seed {c['seed']}{extra}")
-    return labels
+def _has_column(run_dir: Path, column: str) -> bool:
+    with open(run_dir / "progress.csv", newline="") as f:
+        return column in next(csv.reader(f), [])
+
+
+def _config(d: Path) -> dict | None:
+    return json.loads((d / "config.json").read_text()) if (d / "config.json").exists() else None
+
+
+def _defaults() -> dict:
+    from dataclasses import MISSING, fields
+
+    from mrher.config import Config
+
+    return {f.name: f.default for f in fields(Config) if f.default is not MISSING}
+
+
+def _differing_fields(cfgs: list[dict]) -> list[str]:
+    """Config fields on which the runs differ, leaving out the seed, cosmetic fields and what
+    each run's algorithm sets anyway (rher vs mrher differ in relabel by definition). A field
+    missing from an older run's config.json had its default then."""
+    from mrher.algos import ALGOS
+
+    defaults = _defaults()
+
+    def implied(c: dict, k: str):
+        return ALGOS.get(c.get("algo"), {}).get(k, defaults.get(k))
+
+    keys = sorted({k for c in cfgs for k in c} - {"algo", "env", "seed", *COSMETIC_FIELDS})
+    value = {k: [json.dumps(c.get(k, defaults.get(k))) for c in cfgs] for k in keys}
+    return [k for k in keys if len(set(value[k])) > 1
+            and any(v != json.dumps(implied(c, k)) for c, v in zip(cfgs, value[k], strict=True))]
+
+
+def run_groups(run_dirs: list[Path]) -> list[str]:
+    """Each run's label: "algo env", plus every config field on which the runs differ beyond
+    what their algorithms set (so that a comparison of two stage thresholds says which curve
+    is which). Runs that differ only in the seed share a label."""
+    cfgs = [_config(d) for d in run_dirs]
+    differ = _differing_fields([c for c in cfgs if c])
+    defaults = _defaults()
+    return [str(d) if c is None else f"{c['algo']} {c['env']}"
+            + "".join(f", {k}={c.get(k, defaults.get(k))}" for k in differ)
+            for d, c in zip(run_dirs, cfgs, strict=True)]

@@ -113,18 +113,43 @@ def test_smoke_sweep_through_ray(tmp_path):
         assert sweep.is_complete(job.run_dir(tmp_path))
 
 
-def test_run_labels_name_the_fields_that_differ(tmp_path):
-    from mrher.plot import run_labels
+def test_run_groups_name_the_fields_that_differ(tmp_path):
+    from mrher.plot import run_groups
 
-    dirs = []
-    for name, seed, d in (("a", 0, 0.05), ("b", 1, 0.03)):
-        run = tmp_path / name
-        run.mkdir()
-        cfg = {"algo": "rher", "env": "FetchPush", "seed": seed, "stage_threshold": d,
-               "batch_size": 256, "progress": name == "a"}
-        (run / "config.json").write_text(json.dumps(cfg))
-        dirs.append(run)
-    (tmp_path / "c").mkdir()
-    assert run_labels([*dirs, tmp_path / "c"]) == [
-        "rher FetchPush seed 0, stage_threshold=0.05",
-        "rher FetchPush seed 1, stage_threshold=0.03", str(tmp_path / "c")]
+    def run(name, **cfg):
+        d = tmp_path / name
+        d.mkdir()
+        if cfg:
+            (d / "config.json").write_text(json.dumps(
+                {"env": "FetchPush", "batch_size": 256, "progress": name == "a", **cfg}))
+        return d
+
+    dirs = [run("a", algo="rher", seed=0, stage_threshold=0.05, relabel="future"),
+            run("b", algo="rher", seed=1, stage_threshold=0.03, relabel="future"),
+            run("c")]
+    assert run_groups(dirs) == ["rher FetchPush, stage_threshold=0.05",
+                                "rher FetchPush, stage_threshold=0.03", str(tmp_path / "c")]
+    # what an algorithm sets is not a difference worth naming; seeds share a label
+    dirs = [run("d", algo="rher", seed=0, relabel="future", random_eps=0.2),
+            run("e", algo="mrher", seed=0, relabel="foresight", random_eps=0.05),
+            run("f", algo="mrher", seed=1, relabel="foresight", random_eps=0.05)]
+    assert run_groups(dirs) == ["rher FetchPush", "mrher FetchPush", "mrher FetchPush"]
+    dirs.append(run("g", algo="mrher", seed=2, relabel="foresight", random_eps=0.3))
+    assert run_groups(dirs)[-1] == "mrher FetchPush, random_eps=0.3"
+
+
+def test_plot_draws_several_columns(tmp_path):
+    from mrher.plot import plot_runs
+
+    for seed in (0, 1):
+        d = tmp_path / f"s{seed}"
+        d.mkdir()
+        (d / "config.json").write_text(json.dumps({"algo": "her", "env": "FetchPush",
+                                                   "seed": seed}))
+        (d / "progress.csv").write_text("epoch,env_steps,test_success,mean_q\n"
+                                        "1,2500,0.1,-3\n2,5000,0.2,-2\n")
+    out = plot_runs([tmp_path / "s0", tmp_path / "s1"], tmp_path / "p.png",
+                    ["test_success", "mean_q"])
+    assert out.stat().st_size > 0
+    assert main(["plot", str(tmp_path / "s0"), "--column", "test_success,nope",
+                 "--out", str(tmp_path / "q.png")]) == 2
