@@ -1,7 +1,8 @@
 """Throughput benchmark, one process, one torch thread.
 
 (a) one DDPG update at batch 256 (FetchPush shapes) against (b) the matrix multiplies that
-    update needs, same shapes, same thread: `update_vs_matmul`.
+    update needs, same shapes, same thread: `update_vs_matmul`. Both in training's float mode
+    (denormals flushed, `Config.flush_denormals`).
 (c) wall time of one training epoch (50 trajectories x 50 steps, 40 updates of batch 256 after
     each) of our `her` against Stable-Baselines3 DDPG + HerReplayBuffer at the same settings
     (FetchPush-v4, 3x256 networks, future k=4): `epoch_vs_sb3`. Evaluation is left out of both.
@@ -84,9 +85,18 @@ def fill(run: Run, episodes: int) -> None:
 def bench_update(tmp: Path, quick: bool) -> dict:
     run = tiny_run("her", tmp / "her")
     fill(run, 20)
+    reps, inner = (3, 30) if quick else (7, 100)
+    # a fresh minibatch for every timed update, as in training
     rng = np.random.default_rng(0)
-    ep, t = run.buffer.sample_index(rng, B)
-    batch = sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t)
+    pool = []
+    for _ in range(max(2, inner // 5) + reps * inner + inner):
+        ep, t = run.buffer.sample_index(rng, B)
+        pool.append(sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t))
+    batches = iter(pool)
+
+    def update():
+        run.agent.update(next(batches), 0)
+
     inp = run.agent.actor.net[0].in_features
     shapes = update_matmuls(inp, run.act_dim)
     mats = [(torch.randn(m, k), torch.randn(k, n)) for m, k, n, _ in shapes]
@@ -100,14 +110,13 @@ def bench_update(tmp: Path, quick: bool) -> dict:
         for a, b in mats:
             torch.mm(a, b)
 
-    reps, inner = (3, 30) if quick else (7, 100)
-    upd = best_ms(lambda: run.agent.update(batch, 0), reps, inner)
+    upd = best_ms(update, reps, inner)
     mm = best_ms(matmuls, reps, inner)
     mm_laid_out = best_ms(lambda: matmuls(laid_out), reps, inner)
     return {"update_ms": upd, "matmul_ms": mm, "n_matmuls": len(mats),
             "update_vs_matmul": upd / mm, "matmul_laid_out_ms": mm_laid_out,
             "update_vs_matmul_laid_out": upd / mm_laid_out,
-            "update_profile_ms": profile_update(lambda: run.agent.update(batch, 0), inner)}
+            "update_profile_ms": profile_update(update, inner)}
 
 
 def profile_update(update, n: int) -> dict[str, float]:
@@ -199,8 +208,13 @@ def main() -> None:
         episodes = 10 if args.quick else 50
         res["epoch_trajectories"] = episodes
         res["ours_epoch_s"] = bench_epoch_ours(tmp, episodes)
+        # SB3 as its users get it (IEEE denormals), and with our flush-to-zero mode as well
+        torch.set_flush_denormal(False)
         res["sb3_epoch_s"] = bench_epoch_sb3(episodes)
         res["epoch_vs_sb3"] = res["ours_epoch_s"] / res["sb3_epoch_s"]
+        torch.set_flush_denormal(True)
+        res["sb3_ftz_epoch_s"] = bench_epoch_sb3(episodes)
+        res["epoch_vs_sb3_ftz"] = res["ours_epoch_s"] / res["sb3_ftz_epoch_s"]
     import stable_baselines3
 
     res["versions"] = {"torch": torch.__version__,
@@ -225,6 +239,8 @@ def main() -> None:
         f"| our `her` epoch ({episodes} trajectories, no eval) | {res['ours_epoch_s']:.1f} s |",
         f"| SB3 DDPG + HerReplayBuffer, same settings | {res['sb3_epoch_s']:.1f} s |",
         f"| **epoch_vs_sb3** (target <= 0.6) | **{res['epoch_vs_sb3']:.2f}** |",
+        f"| SB3 with denormals flushed too (our default mode) | {res['sb3_ftz_epoch_s']:.1f} s |",
+        f"| our epoch vs that | {res['epoch_vs_sb3_ftz']:.2f} |",
     ]
     md += ["", "Where one update's time goes (torch.profiler, self CPU time per update; the "
            "matrix multiplies inside the update run slower than alone, their data is colder):",

@@ -112,6 +112,12 @@ class Config:
     """Imaginary rollouts keep one step chosen uniformly among the first `imagine_steps`."""
     curiosity_scale: float = 0.0
     """Weight of the curiosity bonus min(model error, 1) added to real rewards (IHER)."""
+    # --- numerics --------------------------------------------------------------------------
+    flush_denormals: bool = True
+    """Flush denormal floats to zero (CPU FTZ/DAZ). Adam's moments of rarely-active weights
+    decay into denormals (~40% of them mid-run), on which the fused Adam step is ~15x slower:
+    one update costs 11 ms with them and 7 ms without. Runs made before this field existed
+    had it off (`LEGACY_DEFAULTS`)."""
     # --- logging ---------------------------------------------------------------------------
     progress: bool = True
     """Show a progress bar."""
@@ -126,11 +132,17 @@ class Config:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Config:
+        """A saved config; fields it predates take the value they had then."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
             raise ConfigError(f"unknown config key(s): {', '.join(unknown)}")
-        return cls(**d)
+        return cls(**{**LEGACY_DEFAULTS, **d})
+
+
+# What a field added after runs were made meant for those runs (their config.json lacks it),
+# where that differs from its default for new runs: a resume continues with the same numerics.
+LEGACY_DEFAULTS: dict[str, Any] = {"flush_denormals": False}
 
 
 class ConfigError(ValueError):

@@ -35,6 +35,7 @@ TEST_SEED_OFFSET = 10_000  # the test env draws its own goals, apart from traini
 class Run:
     def __init__(self, cfg: Config, run_dir: Path) -> None:
         torch.set_num_threads(1)  # reproducible, and faster for these small matrices
+        torch.set_flush_denormal(cfg.flush_denormals)  # per thread; see Config
         torch.manual_seed(cfg.seed)
         self.cfg, self.run_dir = cfg, run_dir
         self.spec = get_spec(cfg.env)

@@ -126,3 +126,23 @@ def test_eval_and_plot(tmp_path, capsys):
     out = tmp_path / "curve.png"
     assert main(["plot", str(run), "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_denormals_flush_by_default_and_old_runs_keep_them(tmp_path):
+    from mrher.cli import resolve
+    from mrher.config import Config
+    from mrher.train import Run
+
+    tiny = torch.tensor([1e-40])  # a float32 denormal
+    cfg = resolve({"algo": "her", "env": "FetchReach", "progress": False, "tensorboard": False})
+    try:
+        Run(cfg, tmp_path / "new")
+        assert (tiny * 1.0).item() == 0.0  # flushed: Adam's decayed moments cost nothing
+        # a config.json written before the field existed resumes with denormals kept
+        old = Config.from_dict({k: v for k, v in cfg.to_dict().items()
+                                if k != "flush_denormals"})
+        assert old.flush_denormals is False
+        Run(old, tmp_path / "old")
+        assert (tiny * 1.0).item() > 0.0
+    finally:
+        torch.set_flush_denormal(False)
