@@ -115,9 +115,9 @@ class Config:
     # --- numerics --------------------------------------------------------------------------
     flush_denormals: bool = True
     """Flush denormal floats to zero (CPU FTZ/DAZ). Adam's moments of rarely-active weights
-    decay into denormals (~40% of them mid-run), on which the fused Adam step is ~15x slower:
-    one update costs 11 ms with them and 7 ms without. Runs made before this field existed
-    had it off (`LEGACY_DEFAULTS`)."""
+    decay into denormals (about 40 percent of them mid-run), on which the fused Adam step is
+    ~15x slower: one update costs 11 ms with them and 7 ms without. Runs made before this
+    field existed had it off (`LEGACY_DEFAULTS`)."""
     # --- logging ---------------------------------------------------------------------------
     progress: bool = True
     """Show a progress bar."""

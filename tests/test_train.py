@@ -133,16 +133,18 @@ def test_denormals_flush_by_default_and_old_runs_keep_them(tmp_path):
     from mrher.config import Config
     from mrher.train import Run
 
-    tiny = torch.tensor([1e-40])  # a float32 denormal
+    def denormals_kept() -> bool:  # a float32 denormal survives conversion and a multiply
+        return (torch.tensor([1e-40]) * 1.0).item() > 0.0
+
     cfg = resolve({"algo": "her", "env": "FetchReach", "progress": False, "tensorboard": False})
     try:
         Run(cfg, tmp_path / "new")
-        assert (tiny * 1.0).item() == 0.0  # flushed: Adam's decayed moments cost nothing
+        assert not denormals_kept()  # flushed: Adam's decayed moments cost nothing
         # a config.json written before the field existed resumes with denormals kept
         old = Config.from_dict({k: v for k, v in cfg.to_dict().items()
                                 if k != "flush_denormals"})
         assert old.flush_denormals is False
         Run(old, tmp_path / "old")
-        assert (tiny * 1.0).item() > 0.0
+        assert denormals_kept()
     finally:
         torch.set_flush_denormal(False)
