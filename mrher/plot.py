@@ -80,7 +80,13 @@ def _has_column(run_dir: Path, column: str) -> bool:
 
 
 def _config(d: Path) -> dict | None:
-    return json.loads((d / "config.json").read_text()) if (d / "config.json").exists() else None
+    """A run's config.json, with the fields it predates filled in as `Config.from_dict` does
+    (their legacy value where there is one, else the default)."""
+    from mrher.config import LEGACY_DEFAULTS
+
+    if not (d / "config.json").exists():
+        return None
+    return {**_defaults(), **LEGACY_DEFAULTS, **json.loads((d / "config.json").read_text())}
 
 
 def _defaults() -> dict:
@@ -93,8 +99,7 @@ def _defaults() -> dict:
 
 def _differing_fields(cfgs: list[dict]) -> list[str]:
     """Config fields on which the runs differ, leaving out the seed, cosmetic fields and what
-    each run's algorithm sets anyway (rher vs mrher differ in relabel by definition). A field
-    missing from an older run's config.json had its default then."""
+    each run's algorithm sets anyway (rher vs mrher differ in relabel by definition)."""
     from mrher.algos import ALGOS
 
     defaults = _defaults()
@@ -103,7 +108,7 @@ def _differing_fields(cfgs: list[dict]) -> list[str]:
         return ALGOS.get(c.get("algo"), {}).get(k, defaults.get(k))
 
     keys = sorted({k for c in cfgs for k in c} - {"algo", "env", "seed", *COSMETIC_FIELDS})
-    value = {k: [json.dumps(c.get(k, defaults.get(k))) for c in cfgs] for k in keys}
+    value = {k: [json.dumps(c.get(k)) for c in cfgs] for k in keys}
     return [k for k in keys if len(set(value[k])) > 1
             and any(v != json.dumps(implied(c, k)) for c, v in zip(cfgs, value[k], strict=True))]
 
@@ -114,7 +119,6 @@ def run_groups(run_dirs: list[Path]) -> list[str]:
     is which). Runs that differ only in the seed share a label."""
     cfgs = [_config(d) for d in run_dirs]
     differ = _differing_fields([c for c in cfgs if c])
-    defaults = _defaults()
     return [str(d) if c is None else f"{c['algo']} {c['env']}"
-            + "".join(f", {k}={c.get(k, defaults.get(k))}" for k in differ)
+            + "".join(f", {k}={c.get(k)}" for k in differ)
             for d, c in zip(run_dirs, cfgs, strict=True)]
