@@ -9,6 +9,9 @@
 (d) one MRHER update iteration for one subtask (2 model updates + Foresight Relabeling + policy
     update) against one plain HER update (sampling + relabeling + policy update):
     `mrher_vs_her_iteration`.
+(e) the update again after a few thousand updates made with IEEE denormals, as runs made
+    before `flush_denormals` existed train: Adam moments of weights that stop getting gradient
+    decay into denormals, which the CPU handles ~20x slower; timed both ways from that state.
 
     python benchmarks/throughput.py [--quick]      # needs the bench extra: pip install -e .[bench]
 
@@ -119,6 +122,40 @@ def bench_update(tmp: Path, quick: bool) -> dict:
             "update_profile_ms": profile_update(update, inner)}
 
 
+def denormal_fraction(agent) -> float:
+    """Share of the Adam moments (both networks) that are float32 denormals."""
+    tiny = torch.finfo(torch.float32).tiny
+    moments = [v for opt in (agent.actor_opt, agent.critic_opt) for st in opt.state.values()
+               for k, v in st.items() if k != "step"]
+    n_den = sum(((m != 0) & (m.abs() < tiny)).sum().item() for m in moments)
+    return n_den / sum(m.numel() for m in moments)
+
+
+def bench_midrun(tmp: Path, quick: bool) -> dict:
+    """(e): the update after `warmup` IEEE-mode updates, timed without and with flush-to-zero."""
+    run = tiny_run("her", tmp / "her-mid", flush_denormals=False)
+    fill(run, 20)
+    rng = np.random.default_rng(1)
+
+    def fresh_batch():
+        ep, t = run.buffer.sample_index(rng, B)
+        return sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t)
+
+    warmup = 500 if quick else 3000
+    torch.set_flush_denormal(False)
+    for _ in range(warmup):
+        run.agent.update(fresh_batch(), 0)
+    res = {"midrun_warmup_updates": warmup,
+           "midrun_denormal_fraction": denormal_fraction(run.agent)}
+    reps, inner = (3, 20) if quick else (5, 60)
+    for mode, ftz in (("ieee", False), ("ftz", True)):
+        torch.set_flush_denormal(ftz)
+        batches = iter([fresh_batch() for _ in range(max(2, inner // 5) + reps * inner)])
+        res[f"midrun_update_{mode}_ms"] = best_ms(lambda b=batches: run.agent.update(next(b), 0),
+                                                  reps, inner)
+    return res
+
+
 def profile_update(update, n: int) -> dict[str, float]:
     """Where one update's time goes: self CPU time per update of its costliest operators
     under torch.profiler (which adds its own overhead: read the shares, not the sum)."""
@@ -204,6 +241,8 @@ def main() -> None:
         res = {"torch_threads": torch.get_num_threads(), "cpu": platform.processor() or
                platform.machine(), "quick": args.quick}
         res.update(bench_update(tmp, args.quick))
+        res.update(bench_midrun(tmp, args.quick))
+        res["midrun_update_vs_matmul"] = res["midrun_update_ftz_ms"] / res["matmul_ms"]
         res.update(bench_iteration(tmp, args.quick))
         episodes = 10 if args.quick else 50
         res["epoch_trajectories"] = episodes
@@ -233,6 +272,12 @@ def main() -> None:
         f"| the same multiplies with backprop's operand layouts (W^T, g^T x) | "
         f"{res['matmul_laid_out_ms']:.2f} ms |",
         f"| update vs those | {res['update_vs_matmul_laid_out']:.2f} |",
+        f"| the update after {res['midrun_warmup_updates']} updates in IEEE mode "
+        f"({res['midrun_denormal_fraction']:.0%} of Adam moments denormal) | "
+        f"{res['midrun_update_ieee_ms']:.2f} ms |",
+        f"| the same state, denormals flushed (training's mode) | "
+        f"{res['midrun_update_ftz_ms']:.2f} ms |",
+        f"| mid-run update_vs_matmul | {res['midrun_update_vs_matmul']:.2f} |",
         f"| HER update iteration (sample + relabel + update) | {res['her_iteration_ms']:.2f} ms |",
         f"| MRHER update iteration (+ 2 model updates + FR) | {res['mrher_iteration_ms']:.2f} ms |",
         f"| **mrher_vs_her_iteration** | **{res['mrher_vs_her_iteration']:.2f}** |",
