@@ -9,6 +9,12 @@
   do to the object? Its final and closest gripper-object distance, its success (final
   distance under the reach threshold) and how far it moved the object. A guide that shoves
   the object off the table feeds the main task bad data.
+- Foresight Relabeling (runs with `--relabel foresight`): on transitions from the run's own
+  replay buffer, how far does phi of the main task move in one real step, and in one model
+  step of FR's rollouts? Eq. 4.4 keeps a predicted goal only if it moved at least the reward
+  threshold since the previous virtual state, so this says how often FR's goals are virtual
+  at all. Also the share of FR goals that differ from phi(s_k), the rollout's real start,
+  and the positive-reward share of FR's goals against HER future's on the same transitions.
 
     python scripts/diagnose_run.py results/rher/FetchPush/seed0 [...] [--episodes 30]
 """
@@ -23,6 +29,7 @@ import torch
 
 from mrher import checkpoint
 from mrher.episode import Episode
+from mrher.relabel import Foresight, Future, future_index, reset_goals, virtual_goals
 from mrher.train import Run
 
 
@@ -74,6 +81,37 @@ def guide_policy(run: Run, n: int) -> str:
             f"{np.mean(moved > 0.3):.0%})")
 
 
+def foresight(run: Run, n: int = 4096) -> str:
+    fr = run.relabeler
+    j = run.dec.n_subtasks - 1
+    task, buf, rng = run.dec.subtasks[j], run.buffer, np.random.default_rng(0)
+    ep, t = buf.sample_index(rng, n)
+    real_step = np.linalg.norm(task.achieved(buf.obs[ep, t + 1]) - task.achieved(buf.obs[ep, t]),
+                               axis=1)
+    goal = task.goal(buf.obs[ep, t], buf.g[ep, t])
+    # the full n-step rollouts from FR's start states (pick = n everywhere)
+    k = future_index(t, buf.T, rng)
+    traj = virtual_goals(buf.obs[ep, k], goal, j, np.full(n, fr.steps), task.achieved, fr.policy,
+                         fr.model, fr.noise, rng, use_target=False)
+    model_step = np.linalg.norm(np.diff(traj, axis=0), axis=2)  # (steps, n)
+    thr = fr.reset_threshold or task.threshold
+    # FR's goal: eq. 4.4 on the rollout, then one of its n+1 states uniformly
+    goals, _ = reset_goals(traj, thr)
+    pick = rng.integers(0, fr.steps + 1, n)
+    fr_goals, raw_goals = goals[pick, np.arange(n)], traj[pick, np.arange(n)]
+    at_start = np.all(fr_goals == goals[0], axis=1)
+    achieved2 = task.achieved(buf.obs[ep, t + 1])
+    pos_fr = np.mean(task.reward(achieved2, fr_goals) == 0)
+    pos_raw = np.mean(task.reward(achieved2, raw_goals) == 0)
+    pos_future = np.mean(task.reward(achieved2, Future(run.dec)(buf, ep, t, goal, j, rng)[0]) == 0)
+    return (f"phi moves in one real step: median {np.median(real_step) * 100:.2f} cm, "
+            f">= {thr} m in {np.mean(real_step >= thr):.2%}; in one model step: median "
+            f"{np.median(model_step) * 100:.2f} cm, >= {thr} m in {np.mean(model_step >= thr):.2%}"
+            f"; FR goals other than phi(s_k): {np.mean(~at_start):.2%}; "
+            f"positive rewards: FR {pos_fr:.3f}, FR without the reset {pos_raw:.3f}, "
+            f"HER future {pos_future:.3f}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run_dirs", nargs="+", type=Path)
@@ -84,6 +122,8 @@ def main() -> None:
         print(f"{run_dir}:\n  Q calibration: {q_calibration(run, args.episodes)}")
         if run.dec.n_subtasks > 1:
             print(f"  guide policy: {guide_policy(run, args.episodes)}")
+        if isinstance(run.relabeler, Foresight):
+            print(f"  foresight relabeling: {foresight(run)}")
 
 
 if __name__ == "__main__":
