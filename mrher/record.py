@@ -16,6 +16,9 @@ from mrher.config import ConfigError
 # closer than gymnasium-robotics' default view: the table fills the frame
 CAMERA = {"distance": 1.25, "azimuth": 145.0, "elevation": -28.0,
           "lookat": np.array([1.3, 0.72, 0.42])}
+# the drawer slides towards the robot: from the side the pull (and the goal) is in view
+TASK_CAMERA = {"Drawer": {"distance": 1.3, "azimuth": 90.0, "elevation": -25.0,
+                          "lookat": np.array([1.3, 0.75, 0.5])}}
 
 BACKENDS = {"egl": "libegl1 (Debian: apt-get install libegl1)",
             "osmesa": "libosmesa6 (Debian: apt-get install libosmesa6)"}
@@ -59,7 +62,7 @@ def record(policy, episodes: int, out: Path, size: int = 240, fps: int = 25,
         raise ConfigError(f"--out {out}: the file must end in .mp4 or .gif")
     choose_gl_backend()
     env = make_env(policy.env_name, render_mode="rgb_array", width=size, height=size,
-                   default_camera_config=CAMERA)
+                   default_camera_config=TASK_CAMERA.get(policy.env_name, CAMERA))
     out.parent.mkdir(parents=True, exist_ok=True)
     frames = 0
     kwargs = {"fps": fps} if out.suffix == ".mp4" else {"duration": 1000 / fps, "loop": 0}
