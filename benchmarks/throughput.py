@@ -85,6 +85,12 @@ def fill(run: Run, episodes: int) -> None:
         run.store(ep)
 
 
+def her_batch(run: Run, rng: np.random.Generator):
+    """A fresh HER minibatch of batch size B, as training samples it."""
+    ep, t = run.buffer.sample_index(rng, B)
+    return sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t)
+
+
 def bench_update(tmp: Path, quick: bool) -> dict:
     run = tiny_run("her", tmp / "her")
     fill(run, 20)
@@ -93,8 +99,7 @@ def bench_update(tmp: Path, quick: bool) -> dict:
     rng = np.random.default_rng(0)
     pool = []
     for _ in range(max(2, inner // 5) + reps * inner + inner):
-        ep, t = run.buffer.sample_index(rng, B)
-        pool.append(sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t))
+        pool.append(her_batch(run, rng))
     batches = iter(pool)
 
     def update():
@@ -137,20 +142,16 @@ def bench_midrun(tmp: Path, quick: bool) -> dict:
     fill(run, 20)
     rng = np.random.default_rng(1)
 
-    def fresh_batch():
-        ep, t = run.buffer.sample_index(rng, B)
-        return sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t)
-
     warmup = 500 if quick else 3000
     torch.set_flush_denormal(False)
     for _ in range(warmup):
-        run.agent.update(fresh_batch(), 0)
+        run.agent.update(her_batch(run, rng), 0)
     res = {"midrun_warmup_updates": warmup,
            "midrun_denormal_fraction": denormal_fraction(run.agent)}
     reps, inner = (3, 20) if quick else (5, 60)
     for mode, ftz in (("ieee", False), ("ftz", True)):
         torch.set_flush_denormal(ftz)
-        batches = iter([fresh_batch() for _ in range(max(2, inner // 5) + reps * inner)])
+        batches = iter([her_batch(run, rng) for _ in range(max(2, inner // 5) + reps * inner)])
         res[f"midrun_update_{mode}_ms"] = best_ms(lambda b=batches: run.agent.update(next(b), 0),
                                                   reps, inner)
     return res

@@ -129,6 +129,10 @@ class Foresight:
     next_subtask: bool = False
     reset_threshold: float = 0.0  # 0: subtask j's reward threshold; < 0: never reset
 
+    def threshold(self, j: int) -> float:
+        """Eq. 4.4's reset distance for subtask j."""
+        return self.reset_threshold or self.dec.subtasks[j].threshold
+
     def __call__(self, buf, ep, t, goal, j, rng):
         k = future_index(t, buf.T, rng)
         start = buf.obs[ep, k]
@@ -141,7 +145,7 @@ class Foresight:
         sub = self.dec.subtasks[j]
         traj = virtual_goals(start, pgoal, pj, pick, sub.achieved, self.policy, self.model,
                              self.noise, rng, use_target=False)
-        goals, reset = reset_goals(traj, self.reset_threshold or sub.threshold)
+        goals, reset = reset_goals(traj, self.threshold(j))
         rolled = ~np.isnan(traj[1:, :, 0])  # the predicted goals that were computed
         new = goals[pick, np.arange(len(ep))]
         return new, {"fr_reset_frac": float(reset[rolled].mean()) if rolled.any() else 0.0}

@@ -86,21 +86,20 @@ def foresight(run: Run, n: int = 4096) -> str:
     j = run.dec.n_subtasks - 1
     task, buf, rng = run.dec.subtasks[j], run.buffer, np.random.default_rng(0)
     ep, t = buf.sample_index(rng, n)
-    real_step = np.linalg.norm(task.achieved(buf.obs[ep, t + 1]) - task.achieved(buf.obs[ep, t]),
-                               axis=1)
+    achieved2 = task.achieved(buf.obs[ep, t + 1])
+    real_step = np.linalg.norm(achieved2 - task.achieved(buf.obs[ep, t]), axis=1)
     goal = task.goal(buf.obs[ep, t], buf.g[ep, t])
     # the full n-step rollouts from FR's start states (pick = n everywhere)
     k = future_index(t, buf.T, rng)
     traj = virtual_goals(buf.obs[ep, k], goal, j, np.full(n, fr.steps), task.achieved, fr.policy,
                          fr.model, fr.noise, rng, use_target=False)
     model_step = np.linalg.norm(np.diff(traj, axis=0), axis=2)  # (steps, n)
-    thr = fr.reset_threshold or task.threshold
+    thr = fr.threshold(j)
     # FR's goal: eq. 4.4 on the rollout, then one of its n+1 states uniformly
     goals, _ = reset_goals(traj, thr)
     pick = rng.integers(0, fr.steps + 1, n)
     fr_goals, raw_goals = goals[pick, np.arange(n)], traj[pick, np.arange(n)]
     at_start = np.all(fr_goals == goals[0], axis=1)
-    achieved2 = task.achieved(buf.obs[ep, t + 1])
     pos_fr = np.mean(task.reward(achieved2, fr_goals) == 0)
     pos_raw = np.mean(task.reward(achieved2, raw_goals) == 0)
     pos_future = np.mean(task.reward(achieved2, Future(run.dec)(buf, ep, t, goal, j, rng)[0]) == 0)
