@@ -216,7 +216,7 @@ def cmd_table(args: argparse.Namespace) -> int:
         # (her, rher, mrher) and per-iteration timings (iher, mher), one job per core
         default = {"her": 27.0, "rher": 50.0, "mrher": 135.0, "iher": 55.0, "mher": 67.0}
         left = {name: missing_cells(root, specs.spec(name), default)
-                for name in ("table1", "fig3", "fig4", "fig5")}
+                for name in ("table1", "fig3", "fig4", "fig5", "fr-reset")}
         missing = left["table1"]
         totals = []
         for name, runs in left.items():
@@ -329,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="progress.csv column(s) to plot for run dirs, comma-separated: one "
                     "panel each (test_success,fr_reset_frac,mean_q)")
     sw = sub.add_parser("sweep", help="run a named grid of resumable runs")
-    sw.add_argument("spec", help="smoke | table1 | fig3 | fig4 | fig5")
+    sw.add_argument("spec", help="smoke | table1 | fig3 | fig4 | fig5 | fr-reset")
     sw.add_argument("--root", default="results", help="results root (default: results)")
     sw.add_argument("--jobs", type=_typed("jobs", int), default=2, help="runs at once")
     sw.add_argument("--ray", metavar="ADDRESS", help="run on Ray: a cluster address, or local")

@@ -50,6 +50,10 @@ def test_specs_name_every_paper_cell():
     fig4 = {j.label for j in specs.spec("fig4")}
     assert fig4 == {"mrher-n1", "mrher", "mrher-n5", "mrher-n7"}
     assert {j.algo for j in specs.spec("fig5")} == {"mrher", "rher", "ddpg-fr", "rher-mbr"}
+    fr = specs.spec("fr-reset", seeds=(0, 1))
+    assert {(j.label, dict(j.overrides)["fr_reset_threshold"]) for j in fr} == {
+        ("mrher-noreset", "-1"), ("mrher-reset5mm", "0.005")}
+    assert "--fr-reset-threshold" in fr[0].argv(specs.Path("r"))
     assert len({j.run_dir(specs.Path("r")) for j in specs.spec("fig3")}) == 5 * 4 * 5
 
 

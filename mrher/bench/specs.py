@@ -69,7 +69,17 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
         return jobs
     if name == "fig5":
         return _grid(ABLATIONS, ("Drawer",), seeds)
+    if name == "fr-reset":
+        # our ablation of eq. 4.4 (docs/investigations): on FetchPush the 5 cm reset turns
+        # almost every FR goal back into phi(s_k); no reset, and a 5 mm one, beside plain mrher
+        jobs = []
+        for tag, d in FR_RESET.items():
+            jobs += _grid(("mrher",), ("FetchPush",), seeds, (("fr_reset_threshold", d),),
+                          tag=f"-{tag}")
+        return jobs
     raise KeyError(name)
 
 
-SPECS = ("smoke", "table1", "fig3", "fig4", "fig5")
+# fr-reset sweep: label tag -> --fr-reset-threshold (negative: never reset)
+FR_RESET = {"noreset": "-1", "reset5mm": "0.005"}
+SPECS = ("smoke", "table1", "fig3", "fig4", "fig5", "fr-reset")
