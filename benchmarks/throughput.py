@@ -2,7 +2,9 @@
 
 (a) one DDPG update at batch 256 (FetchPush shapes) against (b) the matrix multiplies that
     update needs, same shapes, same thread: `update_vs_matmul`. Both in training's float mode
-    (denormals flushed, `Config.flush_denormals`).
+    (denormals flushed, `Config.flush_denormals`). Also the floor below which no eager update
+    of this shape can go: the multiplies plus the update's fixed cost (measured with 8-unit
+    networks) plus Adam's size-dependent part, `floor_vs_matmul`.
 (c) wall time of one training epoch (50 trajectories x 50 steps, 40 updates of batch 256 after
     each) of our `her` against Stable-Baselines3 DDPG + HerReplayBuffer at the same settings
     (FetchPush-v4, 3x256 networks, future k=4): `epoch_vs_sb3`. Evaluation is left out of both.
@@ -85,9 +87,9 @@ def fill(run: Run, episodes: int) -> None:
         run.store(ep)
 
 
-def her_batch(run: Run, rng: np.random.Generator):
-    """A fresh HER minibatch of batch size B, as training samples it."""
-    ep, t = run.buffer.sample_index(rng, B)
+def her_batch(run: Run, rng: np.random.Generator, n: int = B):
+    """A fresh HER minibatch of n transitions, as training samples it."""
+    ep, t = run.buffer.sample_index(rng, n)
     return sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t)
 
 
@@ -121,10 +123,33 @@ def bench_update(tmp: Path, quick: bool) -> dict:
     upd = best_ms(update, reps, inner)
     mm = best_ms(matmuls, reps, inner)
     mm_laid_out = best_ms(lambda: matmuls(laid_out), reps, inner)
-    return {"update_ms": upd, "matmul_ms": mm, "n_matmuls": len(mats),
-            "update_vs_matmul": upd / mm, "matmul_laid_out_ms": mm_laid_out,
-            "update_vs_matmul_laid_out": upd / mm_laid_out,
-            "update_profile_ms": profile_update(update, inner)}
+    res = {"update_ms": upd, "matmul_ms": mm, "n_matmuls": len(mats),
+           "update_vs_matmul": upd / mm, "matmul_laid_out_ms": mm_laid_out,
+           "update_vs_matmul_laid_out": upd / mm_laid_out,
+           "update_profile_ms": profile_update(update, inner)}
+    res.update(bench_floor(tmp, run, reps, inner))
+    res["floor_vs_matmul"] = (mm + res["fixed_ms"] + res["adam_size_ms"]) / mm
+    return res
+
+
+def bench_floor(tmp: Path, run: Run, reps: int, inner: int) -> dict:
+    """The parts of an update that are neither matrix multiplies nor elementwise passes:
+    `fixed_ms`, the whole update with 8-unit networks at batch 8 (Python, dispatch, autograd
+    bookkeeping, one call of every op); `adam_size_ms`, what the two Adam steps add at full
+    size over that. matmul + both is the least an eager update of this shape can cost."""
+    small = tiny_run("her", tmp / "her-8", hidden=8)
+    fill(small, 5)
+    rng = np.random.default_rng(2)
+    batches = iter([her_batch(small, rng, 8) for _ in range(max(2, inner // 5) + reps * inner)])
+    fixed = best_ms(lambda: small.agent.update(next(batches), 0), reps, inner)
+
+    def adam_steps(agent):  # the gradients of the last update are still in place
+        agent.critic_opt.step()
+        agent.actor_opt.step()
+
+    adam_full = best_ms(lambda: adam_steps(run.agent), reps, inner)
+    adam_small = best_ms(lambda: adam_steps(small.agent), reps, inner)
+    return {"fixed_ms": fixed, "adam_ms": adam_full, "adam_size_ms": adam_full - adam_small}
 
 
 def denormal_fraction(agent) -> float:
@@ -273,6 +298,11 @@ def main() -> None:
         f"| the same multiplies with backprop's operand layouts (W^T, g^T x) | "
         f"{res['matmul_laid_out_ms']:.2f} ms |",
         f"| update vs those | {res['update_vs_matmul_laid_out']:.2f} |",
+        f"| the same update with 8-unit networks at batch 8 (the fixed cost: Python, dispatch, "
+        f"autograd) | {res['fixed_ms']:.2f} ms |",
+        f"| both Adam steps at full size | {res['adam_ms']:.2f} ms |",
+        f"| floor: multiplies + fixed cost + Adam's size-dependent part, vs multiplies "
+        f"(every elementwise pass free) | {res['floor_vs_matmul']:.2f} |",
         f"| the update after {res['midrun_warmup_updates']} updates in IEEE mode "
         f"({res['midrun_denormal_fraction']:.0%} of Adam moments denormal) | "
         f"{res['midrun_update_ieee_ms']:.2f} ms |",
