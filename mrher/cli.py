@@ -11,6 +11,7 @@ from pathlib import Path
 
 from mrher import provenance
 from mrher.algos import ALGOS, RELABELERS
+from mrher.bench.specs import SPECS
 from mrher.config import COSMETIC_FIELDS, Config, ConfigError, field_docs
 
 TYPES = {"int": int, "float": float, "str": str}
@@ -216,7 +217,7 @@ def cmd_table(args: argparse.Namespace) -> int:
         # (her, rher, mrher) and per-iteration timings (iher, mher), one job per core
         default = {"her": 27.0, "rher": 50.0, "mrher": 135.0, "iher": 55.0, "mher": 67.0}
         left = {name: missing_cells(root, specs.spec(name), default)
-                for name in ("table1", "fig3", "fig4", "fig5", "fr-reset")}
+                for name in specs.SPECS if name != "smoke"}
         missing = left["table1"]
         totals = []
         for name, runs in left.items():
@@ -329,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="progress.csv column(s) to plot for run dirs, comma-separated: one "
                     "panel each (test_success,fr_reset_frac,mean_q)")
     sw = sub.add_parser("sweep", help="run a named grid of resumable runs")
-    sw.add_argument("spec", help="smoke | table1 | fig3 | fig4 | fig5 | fr-reset")
+    sw.add_argument("spec", help=" | ".join(SPECS))
     sw.add_argument("--root", default="results", help="results root (default: results)")
     sw.add_argument("--jobs", type=_typed("jobs", int), default=2, help="runs at once")
     sw.add_argument("--ray", metavar="ADDRESS", help="run on Ray: a cluster address, or local")
