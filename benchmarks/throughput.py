@@ -1,19 +1,21 @@
-"""Throughput benchmark, one process, one torch thread.
+"""Throughput benchmark, one process, one torch thread: the fp32 path and the default
+(bf16) fast path side by side.
 
-(a) one DDPG update at batch 256 (FetchPush shapes) against (b) the matrix multiplies that
-    update needs, same shapes, same thread: `update_vs_matmul`. Both in training's float mode
-    (denormals flushed, `Config.flush_denormals`). Also the floor below which no eager update
-    of this shape can go: the multiplies plus the update's fixed cost (measured with 8-unit
-    networks) plus Adam's size-dependent part, `floor_vs_matmul`.
-(c) wall time of one training epoch (50 trajectories x 50 steps, 40 updates of batch 256 after
-    each) of our `her` against Stable-Baselines3 DDPG + HerReplayBuffer at the same settings
-    (FetchPush-v4, 3x256 networks, future k=4): `epoch_vs_sb3`. Evaluation is left out of both.
-(d) one MRHER update iteration for one subtask (2 model updates + Foresight Relabeling + policy
-    update) against one plain HER update (sampling + relabeling + policy update):
-    `mrher_vs_her_iteration`.
-(e) the update again after a few thousand updates made with IEEE denormals, as runs made
-    before `flush_denormals` existed train: Adam moments of weights that stop getting gradient
-    decay into denormals, which the CPU handles ~20x slower; timed both ways from that state.
+(a) one DDPG update at batch 256 (FetchPush shapes) in each precision, against the matrix
+    multiplies that update needs, same shapes, same thread: `update_vs_matmul` (fp32) and
+    `update_vs_bf16_matmul` (the fast path against its limit, the same multiplies in bf16).
+    Also what the update is beside the multiplies: its fixed cost (the same update with
+    8-unit networks: Python, dispatch, autograd), Adam's size-dependent part, and the rest,
+    memory-bound elementwise passes (ReLU backward, bias adds, casts).
+(b) one update iteration for one subtask, HER (sample + relabel + update) and MRHER (+ 2
+    model updates + Foresight Relabeling), in each precision.
+(c) one full training epoch (50 trajectories with collection, 40 update iterations after
+    each, 50 + 10 test episodes) of RHER and of MRHER on FetchPush, in each precision:
+    `rher_epoch_vs_fp32`, `mrher_epoch_vs_fp32`.
+(d) our `her` epoch (no evaluation) against Stable-Baselines3 DDPG + HerReplayBuffer at the
+    same settings (FetchPush-v4, 3x256 networks, future k=4): `epoch_vs_sb3`.
+(e) the fp32 update after a few thousand updates made with IEEE denormals, as runs made
+    before `flush_denormals` existed train, timed both ways from that state.
 
     python benchmarks/throughput.py [--quick]      # needs the bench extra: pip install -e .[bench]
 
@@ -31,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mrher.cli import resolve
+from mrher.config import resolve
 from mrher.relabel import sample_batch
 from mrher.train import Run
 
@@ -74,9 +76,12 @@ def update_matmuls(inp: int, act: int, layers: int = 3) -> list[tuple[int, int, 
             + fwd(a_dims) + fwd(c_dims) + dX(c_dims, True) + dW(a_dims) + dX(a_dims, False))
 
 
-def tiny_run(algo: str, out: Path, **over) -> Run:
+PRECISIONS = ("fp32", "bf16")
+
+
+def tiny_run(algo: str, out: Path, precision: str = "bf16", **over) -> Run:
     cfg = resolve({"algo": algo, "env": "FetchPush", "seed": 0, "progress": False,
-                   "tensorboard": False, **over})
+                   "tensorboard": False, "precision": precision, **over})
     out.mkdir(parents=True, exist_ok=True)
     return Run(cfg, out)
 
@@ -93,8 +98,9 @@ def her_batch(run: Run, rng: np.random.Generator, n: int = B):
     return sample_batch(run.buffer, run.dec, 0, run.relabeler, 0.8, rng, ep, t)
 
 
-def bench_update(tmp: Path, quick: bool) -> dict:
-    run = tiny_run("her", tmp / "her")
+def bench_update(tmp: Path, quick: bool, precision: str) -> dict:
+    """(a) in one precision: the update, its multiplies, its fixed, Adam and elementwise parts."""
+    run = tiny_run("her", tmp / f"her-{precision}", precision)
     fill(run, 20)
     reps, inner = (3, 30) if quick else (7, 100)
     # a fresh minibatch for every timed update, as in training
@@ -108,44 +114,50 @@ def bench_update(tmp: Path, quick: bool) -> dict:
         run.agent.update(next(batches), 0)
 
     inp = run.agent.actor.net[0].in_features
+    dtype = torch.bfloat16 if precision == "bf16" else torch.float32
     shapes = update_matmuls(inp, run.act_dim)
-    mats = [(torch.randn(m, k), torch.randn(k, n)) for m, k, n, _ in shapes]
-    # the same products with the operands laid out as backprop has them: weights are stored
+    # the products with the operands laid out as backprop has them: weights are stored
     # (out, in), so the forward multiplies by W^T and the weight gradient is g^T x
-    laid_out = [(torch.randn(m, k), torch.randn(n, k).t()) if kind == "fwd" else
-                (torch.randn(k, m).t(), torch.randn(k, n)) if kind == "dW" else
-                (torch.randn(m, k), torch.randn(k, n)) for m, k, n, kind in shapes]
+    mats = [(torch.randn(m, k), torch.randn(n, k).t()) if kind == "fwd" else
+            (torch.randn(k, m).t(), torch.randn(k, n)) if kind == "dW" else
+            (torch.randn(m, k), torch.randn(k, n)) for m, k, n, kind in shapes]
+    mats = [(a.to(dtype), b.to(dtype)) for a, b in mats]
 
-    def matmuls(mats=mats):
+    def matmuls():
         for a, b in mats:
             torch.mm(a, b)
 
     upd = best_ms(update, reps, inner)
     mm = best_ms(matmuls, reps, inner)
-    mm_laid_out = best_ms(lambda: matmuls(laid_out), reps, inner)
     res = {"update_ms": upd, "matmul_ms": mm, "n_matmuls": len(mats),
-           "update_vs_matmul": upd / mm, "matmul_laid_out_ms": mm_laid_out,
-           "update_vs_matmul_laid_out": upd / mm_laid_out,
-           "update_profile_ms": profile_update(update, inner)}
-    res.update(bench_floor(tmp, run, reps, inner))
+           "update_vs_matmul": upd / mm, "update_profile_ms": profile_update(update, inner)}
+    res.update(bench_floor(tmp, run, reps, inner, precision))
     res["floor_vs_matmul"] = (mm + res["fixed_ms"] + res["adam_size_ms"]) / mm
+    # what is left once the multiplies, the fixed cost and Adam are taken out
+    res["elementwise_ms"] = upd - mm - res["fixed_ms"] - res["adam_size_ms"]
     return res
 
 
-def bench_floor(tmp: Path, run: Run, reps: int, inner: int) -> dict:
+def bench_floor(tmp: Path, run: Run, reps: int, inner: int, precision: str) -> dict:
     """The parts of an update that are neither matrix multiplies nor elementwise passes:
     `fixed_ms`, the whole update with 8-unit networks at batch 8 (Python, dispatch, autograd
-    bookkeeping, one call of every op); `adam_size_ms`, what the two Adam steps add at full
-    size over that. matmul + both is the least an eager update of this shape can cost."""
-    small = tiny_run("her", tmp / "her-8", hidden=8)
+    bookkeeping, one call of every op); `adam_size_ms`, what the two Adam steps (with, in
+    bf16, the refresh of the bf16 copies) add at full size over that."""
+    small = tiny_run("her", tmp / f"her-8-{precision}", precision, hidden=8)
     fill(small, 5)
     rng = np.random.default_rng(2)
     batches = iter([her_batch(small, rng, 8) for _ in range(max(2, inner // 5) + reps * inner)])
     fixed = best_ms(lambda: small.agent.update(next(batches), 0), reps, inner)
 
-    def adam_steps(agent):  # the gradients of the last update are still in place
-        agent.critic_opt.step()
-        agent.actor_opt.step()
+    def adam_steps(agent):
+        # the gradients of the last update, put back before each step
+        for opt, net in ((agent.critic_opt, agent.critic.net), (agent.actor_opt,
+                                                                agent.actor.net)):
+            if not hasattr(net, "_bench_grads"):
+                net._bench_grads = [p.grad.clone() for p in net.parameters()]
+            for p, g in zip(net.parameters(), net._bench_grads, strict=True):
+                p.grad = g
+            opt.step()
 
     adam_full = best_ms(lambda: adam_steps(run.agent), reps, inner)
     adam_small = best_ms(lambda: adam_steps(small.agent), reps, inner)
@@ -163,7 +175,7 @@ def denormal_fraction(agent) -> float:
 
 def bench_midrun(tmp: Path, quick: bool) -> dict:
     """(e): the update after `warmup` IEEE-mode updates, timed without and with flush-to-zero."""
-    run = tiny_run("her", tmp / "her-mid", flush_denormals=False)
+    run = tiny_run("her", tmp / "her-mid", "fp32", flush_denormals=False)
     fill(run, 20)
     rng = np.random.default_rng(1)
 
@@ -196,11 +208,11 @@ def profile_update(update, n: int) -> dict[str, float]:
     return top
 
 
-def bench_iteration(tmp: Path, quick: bool) -> dict:
-    """One update iteration for one subtask: sample + (models) + relabel + DDPG step."""
+def bench_iteration(tmp: Path, quick: bool, precision: str) -> dict:
+    """(b) one update iteration for one subtask: sample + (models) + relabel + DDPG step."""
     out = {}
     for algo in ("her", "mrher"):
-        run = tiny_run(algo, tmp / f"it-{algo}")
+        run = tiny_run(algo, tmp / f"it-{algo}-{precision}", precision)
         fill(run, 20)
         j = run.dec.n_subtasks - 1
 
@@ -216,14 +228,27 @@ def bench_iteration(tmp: Path, quick: bool) -> dict:
     return out
 
 
+class NoBar:
+    def update(self, n):
+        pass
+
+
+def bench_epoch(tmp: Path, algo: str, precision: str, episodes: int) -> float:
+    """(c) wall time of one full training epoch: collection, updates and evaluation (50 test
+    episodes and the subtask tests), after two epochs have filled the buffer and grown the
+    normalizers as a run's first epochs do."""
+    run = tiny_run(algo, tmp / f"epoch-{algo}-{precision}", precision,
+                   episodes_per_epoch=episodes)
+    fill(run, episodes)
+    t = time.perf_counter()
+    run.train_epoch(NoBar())
+    return time.perf_counter() - t
+
+
 def bench_epoch_ours(tmp: Path, episodes: int) -> float:
-    run = tiny_run("her", tmp / "epoch", test_episodes=0, episodes_per_epoch=episodes)
+    """(d) our `her` epoch at the default precision, no evaluation, as SB3's is timed."""
+    run = tiny_run("her", tmp / "epoch-her", test_episodes=0, episodes_per_epoch=episodes)
     fill(run, 2)  # like SB3's learning_starts: the buffer holds data before timing
-
-    class NoBar:
-        def update(self, n):
-            pass
-
     t = time.perf_counter()
     run.train_epoch(NoBar())
     return time.perf_counter() - t
@@ -262,16 +287,27 @@ def main() -> None:
     torch.set_num_threads(1)
     import tempfile
 
+    episodes = 10 if args.quick else 50
+    res: dict = {"torch_threads": torch.get_num_threads(), "cpu": platform.processor() or
+                 platform.machine(), "quick": args.quick, "epoch_trajectories": episodes}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        res = {"torch_threads": torch.get_num_threads(), "cpu": platform.processor() or
-               platform.machine(), "quick": args.quick}
-        res.update(bench_update(tmp, args.quick))
-        res.update(bench_midrun(tmp, args.quick))
-        res["midrun_update_vs_matmul"] = res["midrun_update_ftz_ms"] / res["matmul_ms"]
-        res.update(bench_iteration(tmp, args.quick))
-        episodes = 10 if args.quick else 50
-        res["epoch_trajectories"] = episodes
+        for prec in PRECISIONS:
+            torch.set_flush_denormal(True)  # training's float mode, both paths
+            res[prec] = bench_update(tmp, args.quick, prec)
+            res[prec].update(bench_iteration(tmp, args.quick, prec))
+            for algo in ("rher", "mrher"):
+                res[prec][f"{algo}_epoch_s"] = bench_epoch(tmp, algo, prec, episodes)
+        fp, bf = res["fp32"], res["bf16"]
+        res["update_vs_fp32"] = bf["update_ms"] / fp["update_ms"]
+        res["update_vs_bf16_matmul"] = bf["update_ms"] / bf["matmul_ms"]
+        res["her_iteration_vs_fp32"] = bf["her_iteration_ms"] / fp["her_iteration_ms"]
+        res["mrher_iteration_vs_fp32"] = bf["mrher_iteration_ms"] / fp["mrher_iteration_ms"]
+        res["rher_epoch_vs_fp32"] = bf["rher_epoch_s"] / fp["rher_epoch_s"]
+        res["mrher_epoch_vs_fp32"] = bf["mrher_epoch_s"] / fp["mrher_epoch_s"]
+        res["fp32_midrun"] = bench_midrun(tmp, args.quick)
+        res["fp32_midrun"]["midrun_update_vs_matmul"] = (
+            res["fp32_midrun"]["midrun_update_ftz_ms"] / fp["matmul_ms"])
         res["ours_epoch_s"] = bench_epoch_ours(tmp, episodes)
         # SB3 as its users get it (IEEE denormals), and with our flush-to-zero mode as well
         torch.set_flush_denormal(False)
@@ -288,42 +324,63 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "throughput.json").write_text(json.dumps(res, indent=2) + "\n")
+    (out / "throughput.md").write_text(report(res) + "\n")
+    print(report(res))
+
+
+def report(res: dict) -> str:
+    fp, bf, mid = res["fp32"], res["bf16"], res["fp32_midrun"]
+    n = res["epoch_trajectories"]
+
+    def row(label, key, unit="ms", fmt=".2f"):
+        return (f"| {label} | {fp[key]:{fmt}} {unit} | {bf[key]:{fmt}} {unit} | "
+                f"{bf[key] / fp[key]:.2f} |")
+
     md = [
         "# Throughput (one process, one torch thread)", "",
-        "Made by `python benchmarks/throughput.py`; numbers from one run on this machine.", "",
-        "| measure | value |", "|---|---|",
-        f"| one DDPG update, batch 256 | {res['update_ms']:.2f} ms |",
-        f"| its {res['n_matmuls']} matrix multiplies alone | {res['matmul_ms']:.2f} ms |",
-        f"| **update_vs_matmul** (target <= 1.3) | **{res['update_vs_matmul']:.2f}** |",
-        f"| the same multiplies with backprop's operand layouts (W^T, g^T x) | "
-        f"{res['matmul_laid_out_ms']:.2f} ms |",
-        f"| update vs those | {res['update_vs_matmul_laid_out']:.2f} |",
-        f"| the same update with 8-unit networks at batch 8 (the fixed cost: Python, dispatch, "
-        f"autograd) | {res['fixed_ms']:.2f} ms |",
-        f"| both Adam steps at full size | {res['adam_ms']:.2f} ms |",
-        f"| floor: multiplies + fixed cost + Adam's size-dependent part, vs multiplies "
-        f"(every elementwise pass free) | {res['floor_vs_matmul']:.2f} |",
-        f"| the update after {res['midrun_warmup_updates']} updates in IEEE mode "
-        f"({res['midrun_denormal_fraction']:.0%} of Adam moments denormal) | "
-        f"{res['midrun_update_ieee_ms']:.2f} ms |",
-        f"| the same state, denormals flushed (training's mode) | "
-        f"{res['midrun_update_ftz_ms']:.2f} ms |",
-        f"| mid-run update_vs_matmul | {res['midrun_update_vs_matmul']:.2f} |",
-        f"| HER update iteration (sample + relabel + update) | {res['her_iteration_ms']:.2f} ms |",
-        f"| MRHER update iteration (+ 2 model updates + FR) | {res['mrher_iteration_ms']:.2f} ms |",
-        f"| **mrher_vs_her_iteration** | **{res['mrher_vs_her_iteration']:.2f}** |",
-        f"| our `her` epoch ({episodes} trajectories, no eval) | {res['ours_epoch_s']:.1f} s |",
+        "Made by `python benchmarks/throughput.py`; numbers from one run on this machine, both "
+        "paths with denormals flushed (training's mode).", "",
+        "| measure | fp32 | bf16 (default) | bf16 / fp32 |", "|---|---|---|---|",
+        row("one DDPG update, batch 256", "update_ms"),
+        row(f"its {fp['n_matmuls']} matrix multiplies alone, in the path's precision "
+            "(backprop's operand layouts)", "matmul_ms"),
+        row("fixed cost: the same update with 8-unit networks at batch 8 (Python, dispatch, "
+            "autograd)", "fixed_ms"),
+        row("both Adam steps at full size (bf16: with the refresh of the bf16 copies)",
+            "adam_ms"),
+        row("the rest: elementwise passes (update - multiplies - fixed - Adam's size part)",
+            "elementwise_ms"),
+        row("HER update iteration (sample + relabel + update)", "her_iteration_ms"),
+        row("MRHER update iteration (+ 2 model updates + FR)", "mrher_iteration_ms"),
+        row(f"**RHER FetchPush epoch** ({n} trajectories + updates + evaluation)",
+            "rher_epoch_s", "s", ".1f"),
+        row(f"**MRHER FetchPush epoch** ({n} trajectories + updates + evaluation)",
+            "mrher_epoch_s", "s", ".1f"),
+        "",
+        "| ratio | value |", "|---|---|",
+        f"| **rher_epoch_vs_fp32** (target <= 0.6) | **{res['rher_epoch_vs_fp32']:.2f}** |",
+        f"| **mrher_epoch_vs_fp32** (target <= 0.5) | **{res['mrher_epoch_vs_fp32']:.2f}** |",
+        f"| **update_vs_bf16_matmul**: the bf16 update vs its multiplies in bf16, the limit "
+        f"(target <= 2.5) | **{res['update_vs_bf16_matmul']:.2f}** |",
+        f"| bf16 floor: multiplies + fixed cost + Adam's size part, vs the multiplies | "
+        f"{bf['floor_vs_matmul']:.2f} |",
+        f"| fp32 update vs its fp32 multiplies | {fp['update_vs_matmul']:.2f} |",
+        f"| fp32 update after {mid['midrun_warmup_updates']} updates in IEEE mode "
+        f"({mid['midrun_denormal_fraction']:.0%} of Adam moments denormal) | "
+        f"{mid['midrun_update_ieee_ms']:.2f} ms |",
+        f"| the same state, denormals flushed | {mid['midrun_update_ftz_ms']:.2f} ms |",
+        f"| our `her` epoch ({n} trajectories, no eval, bf16) | {res['ours_epoch_s']:.1f} s |",
         f"| SB3 DDPG + HerReplayBuffer, same settings | {res['sb3_epoch_s']:.1f} s |",
-        f"| **epoch_vs_sb3** (target <= 0.6) | **{res['epoch_vs_sb3']:.2f}** |",
-        f"| SB3 with denormals flushed too (our default mode) | {res['sb3_ftz_epoch_s']:.1f} s |",
+        f"| epoch_vs_sb3 | {res['epoch_vs_sb3']:.2f} |",
+        f"| SB3 with denormals flushed too | {res['sb3_ftz_epoch_s']:.1f} s |",
         f"| our epoch vs that | {res['epoch_vs_sb3_ftz']:.2f} |",
     ]
-    md += ["", "Where one update's time goes (torch.profiler, self CPU time per update; the "
-           "matrix multiplies inside the update run slower than alone, their data is colder):",
-           "", "| operator | ms |", "|---|---|"]
-    md += [f"| `{k}` | {v:.3f} |" for k, v in res["update_profile_ms"].items()]
-    (out / "throughput.md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    for prec in PRECISIONS:
+        md += ["", f"Where one {prec} update's time goes (torch.profiler, self CPU time per "
+               "update; the profiler adds its own overhead: read the shares, not the sum):",
+               "", "| operator | ms |", "|---|---|"]
+        md += [f"| `{k}` | {v:.3f} |" for k, v in res[prec]["update_profile_ms"].items()]
+    return "\n".join(md)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,10 @@ ALGOS: dict[str, dict[str, Any]] = {
     "rher-mbr": dict(relabel="mbr", decompose=True, random_eps=0.05),
 }
 
+# The component fields an algorithm sets, and their value where an entry does not name one.
+COMPONENTS: dict[str, Any] = dict(relabel="future", decompose=False, random_eps=0.3,
+                                  gcsl_alpha=0.0, imagine_ratio=0.0, curiosity_scale=0.0)
+
 RELABELERS = ("none", "future", "mbr", "foresight")
 
 

@@ -10,9 +10,8 @@ import sys
 from pathlib import Path
 
 from mrher import provenance
-from mrher.algos import ALGOS, RELABELERS
 from mrher.bench.specs import SPECS
-from mrher.config import COSMETIC_FIELDS, Config, ConfigError, field_docs
+from mrher.config import COSMETIC_FIELDS, Config, ConfigError, field_docs, resolve
 
 TYPES = {"int": int, "float": float, "str": str}
 
@@ -26,13 +25,14 @@ def _add_config_flags(p: argparse.ArgumentParser) -> None:
     docs = field_docs()
     for f in dataclasses.fields(Config):
         flag = "--" + f.name.replace("_", "-")
+        kind = f.type.split(" |")[0]  # "float | None": None takes the algorithm's value
         helptext = docs.get(f.name, "") + f" (default: {f.default})"
-        if f.type == "bool":
+        if kind == "bool":
             p.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction,
                            default=None, help=helptext)
         else:
-            p.add_argument(flag, dest=f.name, type=_typed(f.name, TYPES[f.type]), default=None,
-                           metavar=f.type.upper(), help=helptext)
+            p.add_argument(flag, dest=f.name, type=_typed(f.name, TYPES[kind]), default=None,
+                           metavar=kind.upper(), help=helptext)
 
 
 def _typed(name: str, kind: type):
@@ -44,42 +44,6 @@ def _typed(name: str, kind: type):
                 f"--{name.replace('_', '-')}: {text!r} is not a valid {kind.__name__}") from None
     parse.__name__ = kind.__name__
     return parse
-
-
-def resolve(overrides: dict) -> Config:
-    """Defaults, then the named algorithm's components, then the user's overrides; validated."""
-    from mrher.envs import get_spec
-
-    algo = overrides.get("algo") or Config.algo
-    if algo not in ALGOS:
-        raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
-    values = {**ALGOS[algo], **{k: v for k, v in overrides.items() if v is not None}}
-    cfg = Config(**values)
-    spec = get_spec(cfg.env)
-    for name in ("epochs", "batch_size", "episodes_per_epoch", "updates_per_episode",
-                 "buffer_size", "hidden", "layers", "model_ensemble", "rollout_steps",
-                 "mbr_steps", "imagine_steps"):
-        given = overrides.get(name)
-        if given is not None and given <= 0:
-            raise ConfigError(f"--{name.replace('_', '-')} must be positive, got {given}")
-    for name in ("test_episodes", "subtask_test_episodes", "model_warmup_updates"):
-        if getattr(cfg, name) < 0:
-            raise ConfigError(f"--{name.replace('_', '-')} must be >= 0, got {getattr(cfg, name)}")
-    if cfg.relabel not in RELABELERS:
-        raise ConfigError(f"unknown relabel {cfg.relabel!r}; valid: {', '.join(RELABELERS)}")
-    if cfg.goal_encoding not in ("slot", "onehot"):
-        raise ConfigError(f"unknown goal-encoding {cfg.goal_encoding!r}; valid: slot, onehot")
-    for name in ("relabel_ratio", "random_eps", "sges_reach_prob", "imagine_ratio"):
-        if not 0.0 <= getattr(cfg, name) <= 1.0:
-            raise ConfigError(f"--{name.replace('_', '-')} must lie in [0, 1], "
-                              f"got {getattr(cfg, name)}")
-    if cfg.decompose and spec.decomposition is None:
-        raise ConfigError(f"env {cfg.env!r} has no task decomposition; algo {algo!r} needs one")
-    if cfg.epochs == 0:
-        cfg.epochs = spec.epochs
-    if cfg.stage_threshold <= 0:
-        cfg.stage_threshold = spec.stage_threshold
-    return cfg
 
 
 def _lock(run_dir: Path):

@@ -3,13 +3,20 @@
 Every field is a hyperparameter a user may override on the command line
 (`--batch-size 128`, `--relabel future`). Defaults are the paper's protocol (section 5.3) and the
 openai-baselines HER defaults that RHER and MHER also use; a named algorithm (see `algos.py`)
-sets the component fields (`relabel`, `decompose`, `random_eps`, ...).
+sets the component fields (`relabel`, `decompose`, `random_eps`, ...) that are left None.
+
+`Config.resolved()` (or `resolve(overrides)`) fills those in and checks every field against its
+domain, once, for the command line, sweeps, tests and Python alike:
+
+    from mrher.config import Config
+    cfg = Config(algo="rher", env="FetchPush", seed=1).resolved()
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,8 +61,8 @@ class Config:
     """L2 penalty on the actor's tanh output."""
     noise_eps: float = 0.2
     """Std of the Gaussian action noise during training (fraction of the action bound)."""
-    random_eps: float = -1.0
-    """Probability of a uniformly random action; -1 takes the algorithm's rate (paper 5.3)."""
+    random_eps: float | None = None
+    """Probability of a uniformly random action; None takes the algorithm's rate (paper 5.3)."""
     clip_obs: float = 200.0
     """Observations and goals are clipped to +-clip_obs before normalization."""
     norm_eps: float = 0.01
@@ -63,13 +70,14 @@ class Config:
     norm_clip: float = 5.0
     """Normalized inputs are clipped to +-norm_clip."""
     # --- relabeling ------------------------------------------------------------------------
-    relabel: str = ""
-    """Relabeler: none | future (HER) | mbr (MHER) | foresight (FR); empty takes the algorithm's."""
+    relabel: str | None = None
+    """Relabeler: none | future (HER) | mbr (MHER) | foresight (FR); None takes the algorithm's."""
     relabel_ratio: float = 0.8
     """Fraction of sampled transitions whose goal is relabeled (HER future_p, k = 4)."""
     # --- decomposition and SGES (RHER) -----------------------------------------------------
-    decompose: bool = False
-    """Decompose the task into reach/manipulate subtasks with SGES exploration (DR-SGES)."""
+    decompose: bool | None = None
+    """Decompose the task into reach/manipulate subtasks with SGES exploration (DR-SGES);
+    None takes the algorithm's."""
     goal_encoding: str = "slot"
     """How the subtask is given to actor and critic: slot (RHER) | onehot."""
     stage_threshold: float = 0.0
@@ -103,16 +111,23 @@ class Config:
     """Eq. 4.4's goal-reset distance (m): 0 = the subtask's reward threshold, < 0 = no reset."""
     mbr_steps: int = 5
     """Horizon of MHER's model-based relabeling rollout from s_{t+1}."""
-    gcsl_alpha: float = 0.0
-    """Weight of MHER's supervised actor term alpha*||a - pi(s, g')||^2 on relabeled samples."""
+    gcsl_alpha: float | None = None
+    """Weight of MHER's supervised actor term alpha*||a - pi(s, g')||^2 on relabeled samples;
+    None takes the algorithm's (0 but for MHER)."""
     # --- imagination and curiosity (IHER; see mrher/imagine.py) ---------------------------
-    imagine_ratio: float = 0.0
-    """Fraction of each minibatch made of imaginary model transitions (IHER)."""
+    imagine_ratio: float | None = None
+    """Fraction of each minibatch made of imaginary model transitions (IHER); None takes the
+    algorithm's."""
     imagine_steps: int = 3
     """Imaginary rollouts keep one step chosen uniformly among the first `imagine_steps`."""
-    curiosity_scale: float = 0.0
-    """Weight of the curiosity bonus min(model error, 1) added to real rewards (IHER)."""
+    curiosity_scale: float | None = None
+    """Weight of the curiosity bonus min(model error, 1) added to real rewards (IHER); None
+    takes the algorithm's."""
     # --- numerics --------------------------------------------------------------------------
+    precision: str = "bf16"
+    """fp32 | bf16: the hidden layers of actor, critic and dynamics models multiply in
+    bfloat16 (AMX), from copies of fp32 master weights; optimizers, targets, losses and
+    normalizers stay fp32 (mrher/nets.py). Runs made before this field existed are fp32."""
     flush_denormals: bool = True
     """Flush denormal floats to zero (CPU FTZ/DAZ). Adam's moments of rarely-active weights
     decay into denormals (about 40 percent of them mid-run), on which the fused Adam step is
@@ -130,6 +145,33 @@ class Config:
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
+    def resolved(self) -> Config:
+        """A copy with the algorithm's components and the task's budget filled in, checked
+        against every field's domain (ConfigError naming the flag and the value)."""
+        from mrher.algos import ALGOS, COMPONENTS
+        from mrher.envs import UnknownEnv, get_spec
+
+        if self.algo not in ALGOS:
+            raise ConfigError(f"--algo {self.algo!r}: unknown; valid: {', '.join(ALGOS)}")
+        values = self.to_dict()
+        for name, default in COMPONENTS.items():
+            if values[name] is None:
+                values[name] = ALGOS[self.algo].get(name, default)
+        try:
+            spec = get_spec(self.env)
+        except UnknownEnv as e:
+            raise ConfigError(f"--env {self.env!r}: {e}") from None
+        cfg = Config(**values)
+        validate(cfg)
+        if cfg.decompose and spec.decomposition is None:
+            raise ConfigError(f"--env {cfg.env!r} has no task decomposition; "
+                              f"algo {cfg.algo!r} needs one")
+        if cfg.epochs == 0:
+            cfg.epochs = spec.epochs
+        if cfg.stage_threshold == 0:
+            cfg.stage_threshold = spec.stage_threshold
+        return cfg
+
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Config:
         """A saved config; fields it predates take the value they had then."""
@@ -142,11 +184,80 @@ class Config:
 
 # What a field added after runs were made meant for those runs (their config.json lacks it),
 # where that differs from its default for new runs: a resume continues with the same numerics.
-LEGACY_DEFAULTS: dict[str, Any] = {"flush_denormals": False}
+LEGACY_DEFAULTS: dict[str, Any] = {"flush_denormals": False, "precision": "fp32"}
 
 
 class ConfigError(ValueError):
     """A bad configuration value; the CLI prints it as one line and exits with code 2."""
+
+
+def resolve(overrides: dict[str, Any]) -> Config:
+    """Defaults, then the named algorithm's components, then `overrides` (None values are
+    ignored, as for flags not given); resolved and validated."""
+    names = {f.name for f in dataclasses.fields(Config)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ConfigError(f"unknown config field(s): {', '.join(unknown)}")
+    epochs = overrides.get("epochs")
+    if isinstance(epochs, int) and epochs <= 0:  # the field's 0 means "the task's budget"
+        raise ConfigError(f"--epochs {epochs}: must be positive")
+    return Config(**{k: v for k, v in overrides.items() if v is not None}).resolved()
+
+
+def flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+# Each field's domain: (kind, low, high, low_open, high_open) for numbers, or the valid words.
+_UNIT = ("float", 0.0, 1.0, False, False)
+_NONNEG = ("float", 0.0, math.inf, False, True)
+_POS = ("float", 0.0, math.inf, True, True)
+DOMAINS: dict[str, tuple] = {
+    "seed": ("int", 0, math.inf, False, True),
+    "epochs": ("int", 0, math.inf, False, True),  # 0: the task's budget
+    **{n: ("int", 1, math.inf, False, True) for n in (
+        "episodes_per_epoch", "updates_per_episode", "batch_size", "buffer_size", "hidden",
+        "layers", "model_ensemble", "model_hidden", "model_layers", "model_warmup_batch",
+        "rollout_steps", "mbr_steps", "imagine_steps")},
+    **{n: ("int", 0, math.inf, False, True) for n in (
+        "test_episodes", "subtask_test_episodes", "model_updates_per_batch",
+        "model_warmup_updates")},
+    **{n: _POS for n in ("lr_actor", "lr_critic", "model_lr", "clip_obs", "norm_eps",
+                         "norm_clip")},
+    "gamma": ("float", 0.0, 1.0, True, True),
+    **{n: _UNIT for n in ("polyak", "random_eps", "relabel_ratio", "sges_reach_prob",
+                          "imagine_ratio")},
+    **{n: _NONNEG for n in ("action_l2", "noise_eps", "rollout_noise", "gcsl_alpha",
+                            "curiosity_scale", "stage_threshold")},
+    "fr_reset_threshold": ("float", -math.inf, math.inf, True, True),  # < 0: never reset
+    "relabel": ("none", "future", "mbr", "foresight"),
+    "goal_encoding": ("slot", "onehot"),
+    "precision": ("fp32", "bf16"),
+}
+
+
+def validate(cfg: Config) -> None:
+    """Raise ConfigError for the first field outside its domain."""
+    for f in dataclasses.fields(Config):
+        name, value = f.name, getattr(cfg, f.name)
+        dom = DOMAINS.get(name)
+        if f.type.startswith("bool"):
+            if not isinstance(value, bool):
+                raise ConfigError(f"{flag(name)} {value!r}: must be true or false")
+        elif dom is None:  # algo, env: checked by name where they are looked up
+            if not isinstance(value, str):
+                raise ConfigError(f"{flag(name)} {value!r}: must be a name")
+        elif dom[0] in ("int", "float") and len(dom) == 5:
+            kind, lo, hi, lo_open, hi_open = dom
+            ok_type = (isinstance(value, int) if kind == "int" else
+                       isinstance(value, int | float)) and not isinstance(value, bool)
+            if not ok_type or not math.isfinite(value):
+                raise ConfigError(f"{flag(name)} {value!r}: must be a finite {kind}")
+            if value < lo or value > hi or (lo_open and value == lo) or (hi_open and value == hi):
+                lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
+                raise ConfigError(f"{flag(name)} {value!r}: must lie in {lb}{lo:g}, {hi:g}{rb}")
+        elif value not in dom:
+            raise ConfigError(f"{flag(name)} {value!r}: unknown; valid: {', '.join(dom)}")
 
 
 # Fields that only change logging, not the numbers of a run: a resume may change them.

@@ -24,19 +24,31 @@ from mrher.relabel import Batch
 
 
 class Actor(nn.Module):
-    def __init__(self, inp: int, act_dim: int, hidden: int, layers: int) -> None:
+    def __init__(self, inp: int, act_dim: int, hidden: int, layers: int,
+                 precision: str = "fp32") -> None:
         super().__init__()
-        self.net = mlp(inp, act_dim, hidden, layers)
+        self.net = mlp(inp, act_dim, hidden, layers, precision)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, inp) -> actions in [-1, 1] (B, act_dim)."""
         return torch.tanh(self.net(x))
 
+    def forward_rows(self, x: torch.Tensor) -> torch.Tensor:
+        """`forward` of rows that stand for independent states (lockstep evaluation).
+
+        In fp32 each row is computed on its own: a one-row product rounds differently from
+        a many-row one, and one-by-one is how fp32 runs have always been evaluated, so their
+        test episodes stay the same. bf16 nets, with no such history, take one batched call."""
+        if self.net.low:
+            return self(x)
+        return torch.cat([self(x[i: i + 1]) for i in range(x.shape[0])])
+
 
 class Critic(nn.Module):
-    def __init__(self, inp: int, act_dim: int, hidden: int, layers: int) -> None:
+    def __init__(self, inp: int, act_dim: int, hidden: int, layers: int,
+                 precision: str = "fp32") -> None:
         super().__init__()
-        self.net = mlp(inp + act_dim, 1, hidden, layers)
+        self.net = mlp(inp + act_dim, 1, hidden, layers, precision)
 
     def forward(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """(B, inp), (B, act_dim) -> Q (B, 1)."""
@@ -58,17 +70,16 @@ class DDPG:
         self.o_norm = Normalizer(obs_dim, cfg.norm_eps, cfg.norm_clip)
         self.g_norms = [Normalizer(goal_dim, cfg.norm_eps, cfg.norm_clip)
                         for _ in range(n_subtasks)]
-        self.actor = Actor(inp, act_dim, cfg.hidden, cfg.layers)
-        self.critic = Critic(inp, act_dim, cfg.hidden, cfg.layers)
-        self.actor_target = Actor(inp, act_dim, cfg.hidden, cfg.layers)
-        self.critic_target = Critic(inp, act_dim, cfg.hidden, cfg.layers)
+        nets = (inp, act_dim, cfg.hidden, cfg.layers, cfg.precision)
+        self.actor, self.critic = Actor(*nets), Critic(*nets)
+        self.actor_target, self.critic_target = Actor(*nets), Critic(*nets)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
         for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
             p.requires_grad_(False)
         self._actor_params = list(self.actor.parameters())
-        self.actor_opt = FusedAdam(self._actor_params, cfg.lr_actor)
-        self.critic_opt = FusedAdam(self.critic.parameters(), cfg.lr_critic)
+        self.actor_opt = FusedAdam(self.actor, cfg.lr_actor)
+        self.critic_opt = FusedAdam(self.critic, cfg.lr_critic)
         self.clip_return = 1.0 / (1.0 - cfg.gamma)
         self._zero_goal = np.zeros(goal_dim, np.float32)
 
@@ -97,6 +108,12 @@ class DDPG:
         """Deterministic actions (B, act_dim) of subtask j's policy, as numpy."""
         net = self.actor_target if target else self.actor
         return net(self.encode(obs, goal, j)).numpy()
+
+    @torch.no_grad()
+    def act_rows(self, obs: np.ndarray, goal: np.ndarray, j: int) -> np.ndarray:
+        """`act` of many independent states at once, each row the action `act` gives it
+        alone (lockstep evaluation; see `Actor.forward_rows`)."""
+        return self.actor.forward_rows(self.encode(obs, goal, j)).numpy()
 
     def update_normalizers(self, obs: np.ndarray, goals: list[np.ndarray]) -> None:
         """Add observations and each subtask's (relabeled) goals to the running statistics."""
@@ -142,6 +159,7 @@ class DDPG:
         tau = self.cfg.polyak
         for net, tgt in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
             torch._foreach_lerp_(list(tgt.parameters()), list(net.parameters()), 1.0 - tau)
+            tgt.net.sync()
 
     # --- checkpointing --------------------------------------------------------------------
     def state_dict(self) -> dict:

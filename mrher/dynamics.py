@@ -3,6 +3,13 @@
 Each member maps normalized (s_t, a_t) to the normalized difference s_{t+1} - s_t; the next
 state is s_t + m(s_t, a_t). As in MHER's code, every update trains one randomly chosen member
 and predictions use the ensemble mean.
+
+Each member keeps its own weights and Adam state: training one member must not move the
+others, as a shared optimizer's momentum would. Predictions call the members one after
+another rather than in one batched multiply over stacked weights: in bf16 a member's layer is
+one fused oneDNN kernel (multiply + bias + ReLU), which a batched multiply cannot fuse, and the
+members' calls measured faster (docs/fast-path.md); in fp32 the members' own products keep the
+numbers fp32 runs were made with.
 """
 
 from __future__ import annotations
@@ -18,10 +25,11 @@ from mrher.normalizer import Normalizer
 class DynamicsEnsemble:
     def __init__(self, obs_dim: int, act_dim: int, members: int = 3, hidden: int = 256,
                  layers: int = 4, lr: float = 1e-3, norm_eps: float = 0.01,
-                 norm_clip: float = 5.0) -> None:
+                 norm_clip: float = 5.0, precision: str = "fp32") -> None:
         self.models = nn.ModuleList(
-            [mlp(obs_dim + act_dim, obs_dim, hidden, layers) for _ in range(members)])
-        self.opts = [FusedAdam(m.parameters(), lr) for m in self.models]
+            [mlp(obs_dim + act_dim, obs_dim, hidden, layers, precision)
+             for _ in range(members)])
+        self.opts = [FusedAdam(m, lr) for m in self.models]
         self.s_norm = Normalizer(obs_dim, norm_eps, norm_clip)
         # deltas are small and never clipped: a clip would bound the predictable motion
         self.d_norm = Normalizer(obs_dim, 1e-6, np.inf)

@@ -44,3 +44,11 @@ def test_action(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goal: 
     j = dec.n_subtasks - 1 if j is None else j
     goal = dec.subtasks[j].goal(obs, desired_goal)
     return agent.act(obs[None], goal[None], j)[0]
+
+
+def test_actions(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray,
+                 j: int | None = None) -> np.ndarray:
+    """`test_action` for a batch of independent states (B, .): row b is the action
+    `test_action` gives state b alone."""
+    j = dec.n_subtasks - 1 if j is None else j
+    return agent.act_rows(obs, dec.subtasks[j].goal(obs, desired_goal), j)

@@ -1,14 +1,27 @@
 """The MLPs and their optimizer, tuned for small-batch updates on one CPU thread.
 
-A 3x256 update at batch 256 is ~5 ms of matrix multiplies; everything around them (bias
-copies, optimizer bookkeeping) is overhead we keep small. Both changes here give bit-identical
-numbers to `nn.Linear` and `torch.optim.Adam(fused=True)` (tests/test_nets.py checks it).
+Two precisions (`Config.precision`):
+- fp32: every layer in float32. `Dense` and `FusedAdam` give bit-identical numbers to
+  `nn.Linear` and `torch.optim.Adam(fused=True)` (tests/test_nets.py checks it).
+- bf16: the hidden layers multiply in bfloat16, which this CPU's AMX units run ~4x faster.
+  The fp32 weights stay the master copy: Adam and Polyak averaging act on them, and the bf16
+  copies are refreshed once per optimizer step (`MLP.sync`), not cast at every call. The
+  output layer stays fp32, so Q values, actions and predicted deltas (what losses, targets
+  and their clamp are computed from) keep fp32 resolution: in bf16 a Q of -20 would be
+  rounded to a multiple of 0.125.
 """
 
 from __future__ import annotations
 
 import torch
 from torch import nn
+
+PRECISIONS = ("fp32", "bf16")
+LOW = torch.bfloat16
+# oneDNN builds a kernel for every new matrix shape (~0.5 ms, cached after). Rows of inference
+# calls whose count varies (FR's rollouts, the relabeled share of a batch) are padded to a
+# multiple of this, so a run meets a few shapes, not hundreds.
+ROW_BUCKET = 32
 
 
 class Dense(nn.Linear):
@@ -22,28 +35,141 @@ class Dense(nn.Linear):
         return torch.mm(x, self.weight.t()).add_(self.bias)
 
 
-def mlp(inp: int, out: int, hidden: int, layers: int) -> nn.Sequential:
+def _linear_relu_fused(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    # oneDNN's linear with the bias add and ReLU fused into the multiply: one pass over the
+    # output instead of three (bf16 elementwise passes cost a third of a multiply each)
+    return torch.ops.mkldnn._linear_pointwise(x, w, b, "relu", [], "")
+
+
+def _linear_relu_eager(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    return torch.mm(x, w.t()).add_(b).relu_()
+
+
+_linear_relu = (_linear_relu_fused if torch.backends.mkldnn.is_available()
+                and hasattr(torch.ops.mkldnn, "_linear_pointwise") else _linear_relu_eager)
+
+
+class _LowPrecisionMLP(torch.autograd.Function):
+    """Forward and backward of a bf16 MLP, written out: the hidden layers multiply by the bf16
+    copies, and the gradients land as fp32 on the fp32 masters (the Function's inputs).
+
+    Written by hand rather than left to autograd because each bf16 layer would otherwise be
+    four graph nodes (mm, bias add, ReLU, cast) with their own elementwise passes; here a layer
+    is one fused forward kernel and, backward, a mask, two multiplies and a bias sum."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, net: MLP, *masters: torch.Tensor) -> torch.Tensor:
+        low, (out_w, out_b) = net.low, masters[-2:]
+        hs = [x.to(LOW)]
+        for i in range(0, len(low), 2):
+            hs.append(_linear_relu(hs[-1], low[i], low[i + 1]))
+        h = hs[-1].float()
+        ctx.hs, ctx.h, ctx.low = hs, h, low
+        ctx.save_for_backward(out_w)
+        return torch.mm(h, out_w.t()).add_(out_b)
+
+    @staticmethod
+    def backward(ctx, gy: torch.Tensor):
+        (out_w,) = ctx.saved_tensors
+        hs, low = ctx.hs, ctx.low
+        grads: list[torch.Tensor | None] = [None] * len(low)
+        out_grads = [gy.t().mm(ctx.h), gy.sum(0)]
+        g = gy.mm(out_w).to(LOW)
+        for layer in range(len(low) // 2 - 1, -1, -1):
+            g = torch.ops.aten.threshold_backward(g, hs[layer + 1], 0)
+            grads[2 * layer] = g.t().mm(hs[layer]).float()
+            grads[2 * layer + 1] = g.sum(0).float()
+            if layer > 0 or ctx.needs_input_grad[0]:
+                g = g.mm(low[2 * layer])
+        dx = g.float() if ctx.needs_input_grad[0] else None
+        return (dx, None, *grads, *out_grads)
+
+
+class MLP(nn.Sequential):
+    """`layers` hidden ReLU layers of `hidden` units, then a linear output, in `precision`.
+
+    The modules (and so the state_dict keys) are the same in both precisions: a bf16 net
+    loads an fp32 net's weights and the other way round. Gradients always land on the fp32
+    parameters."""
+
+    def __init__(self, inp: int, out: int, hidden: int, layers: int,
+                 precision: str = "fp32") -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"unknown precision {precision!r}; valid: {', '.join(PRECISIONS)}")
+        mods: list[nn.Module] = []
+        for i in range(layers):
+            # in place: one memory pass less per layer; autograd keeps the output it needs
+            mods += [Dense(inp if i == 0 else hidden, hidden), nn.ReLU(inplace=True)]
+        mods.append(Dense(hidden, out))
+        super().__init__(*mods)
+        self.precision = precision
+        # bf16 copies of the hidden layers' (weight, bias), flat, refreshed by `sync`
+        self.low: list[torch.Tensor] = []
+        if precision == "bf16":
+            self.low = [p.detach().to(LOW) for p in self.hidden_params()]
+            self.register_load_state_dict_post_hook(lambda module, _keys: module.sync())
+
+    def dense(self) -> list[Dense]:
+        return [m for m in self if isinstance(m, Dense)]
+
+    def hidden_params(self) -> list[nn.Parameter]:
+        """The fp32 master weights of the hidden layers, in the order of `low`."""
+        return [p for m in self.dense()[:-1] for p in (m.weight, m.bias)]
+
+    def compute_weights(self) -> list[torch.Tensor]:
+        """(weight, bias) of every layer, flat, as the forward pass multiplies by them."""
+        if not self.low:
+            return [t.detach() for t in self.parameters()]
+        return [*self.low, *(t.detach() for t in self[-1].parameters())]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.low:
+            return super().forward(x)
+        if torch.is_grad_enabled():
+            return _LowPrecisionMLP.apply(x, self, *self.parameters())
+        n = x.shape[0]
+        rows = n if n <= ROW_BUCKET else -(-n // ROW_BUCKET) * ROW_BUCKET
+        h, low = x.to(LOW), self.low
+        if rows != n:
+            h = torch.nn.functional.pad(h, (0, 0, 0, rows - n))
+        for i in range(0, len(low), 2):
+            h = _linear_relu(h, low[i], low[i + 1])
+        return self[-1](h[:n].float())
+
+    @torch.no_grad()
+    def sync(self) -> None:
+        """Refresh the bf16 copies from the fp32 masters."""
+        if self.low:
+            torch._foreach_copy_(self.low, self.hidden_params())
+
+
+def mlp(inp: int, out: int, hidden: int, layers: int, precision: str = "fp32") -> MLP:
     """`layers` hidden ReLU layers of `hidden` units, then a linear output."""
-    mods: list[nn.Module] = []
-    for i in range(layers):
-        # in place: one memory pass less per layer; autograd keeps the output it needs
-        mods += [Dense(inp if i == 0 else hidden, hidden), nn.ReLU(inplace=True)]
-    mods.append(Dense(hidden, out))
-    return nn.Sequential(*mods)
+    return MLP(inp, out, hidden, layers, precision)
 
 
 class FusedAdam(torch.optim.Adam):
-    """Adam whose step calls the fused CPU kernel directly.
+    """Adam whose step calls the fused CPU kernel directly, on the fp32 masters of `nets`.
 
     `torch.optim.Adam(fused=True).step` spends more time grouping tensors and checking
     arguments (~0.35 ms) than in the kernel itself (~0.15 ms for a 3x256 net). Here the tensor
     lists are built once; the state lives in the usual Adam state, so state_dict and
-    checkpoints are unchanged. One parameter group, no weight decay, no amsgrad."""
+    checkpoints are unchanged. One parameter group, no weight decay, no amsgrad.
+
+    For bf16 nets the step is followed by one refresh of their bf16 copies. The private
+    `_fused_adam_` op is used when this torch has it (checked once), else the public fused
+    step."""
 
     def __init__(self, params, lr: float) -> None:
+        """`params`: a module (its parameters, and the bf16 copies of its MLPs), or plain
+        parameters."""
+        nets = [params] if isinstance(params, nn.Module) else []
+        if nets:
+            params = list(params.parameters())
         super().__init__(params, lr=lr, fused=True)
         if len(self.param_groups) != 1:
             raise ValueError("FusedAdam takes one parameter group")
+        self._mlps = [m for n in nets for m in n.modules() if isinstance(m, MLP) and m.low]
         self._lists: tuple | None = None
 
     def _tensor_lists(self) -> tuple:
@@ -62,14 +188,19 @@ class FusedAdam(torch.optim.Adam):
 
     @torch.no_grad()
     def step(self, closure=None) -> None:  # noqa: ARG002 - the Optimizer signature
-        params, exp_avgs, exp_avg_sqs, steps = self._tensor_lists()
-        group = self.param_groups[0]
-        beta1, beta2 = group["betas"]
-        torch._foreach_add_(steps, 1)
-        torch._fused_adam_(params, [p.grad for p in params], exp_avgs, exp_avg_sqs, [], steps,
-                           amsgrad=False, lr=group["lr"], beta1=beta1, beta2=beta2,
-                           weight_decay=0.0, eps=group["eps"], maximize=False,
-                           grad_scale=None, found_inf=None)
+        if _HAS_FUSED_OP:
+            params, exp_avgs, exp_avg_sqs, steps = self._tensor_lists()
+            group = self.param_groups[0]
+            beta1, beta2 = group["betas"]
+            torch._foreach_add_(steps, 1)
+            torch._fused_adam_(params, [p.grad for p in params], exp_avgs, exp_avg_sqs, [],
+                               steps, amsgrad=False, lr=group["lr"], beta1=beta1, beta2=beta2,
+                               weight_decay=0.0, eps=group["eps"], maximize=False,
+                               grad_scale=None, found_inf=None)
+        else:
+            torch.optim.Adam.step(self)
+        for m in self._mlps:
+            m.sync()
 
     # Optimizer.__init__ wraps an unmarked `step` in its hook and profiler wrapper (~50 us a
     # call); marking it skips that: step hooks are not supported here
@@ -86,3 +217,6 @@ class FusedAdam(torch.optim.Adam):
     def load_state_dict(self, state_dict: dict) -> None:
         super().load_state_dict(state_dict)
         self._lists = None  # the loaded state tensors replace the cached ones
+
+
+_HAS_FUSED_OP = hasattr(torch, "_fused_adam_") and hasattr(torch, "_foreach_add_")

@@ -23,8 +23,8 @@ from mrher.config import Config
 from mrher.ddpg import DDPG
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
-from mrher.episode import Episode, run_episode
-from mrher.explore import explore_action, test_action
+from mrher.episode import Episode, run_lockstep
+from mrher.explore import explore_action, test_actions
 from mrher.imagine import curiosity, imagine_batch, mix
 from mrher.logger import EpochLogger
 from mrher.relabel import Foresight, Future, ModelBased, episode_goals, sample_batch
@@ -36,6 +36,7 @@ class Run:
     def __init__(self, cfg: Config, run_dir: Path) -> None:
         torch.set_num_threads(1)  # reproducible, and faster for these small matrices
         torch.set_flush_denormal(cfg.flush_denormals)  # per thread; see Config
+        cfg = cfg.resolved()  # the algorithm's components, checked; a no-op on a saved config
         torch.manual_seed(cfg.seed)
         self.cfg, self.run_dir = cfg, run_dir
         self.spec = get_spec(cfg.env)
@@ -55,11 +56,12 @@ class Run:
         if uses_model(cfg):
             self.model = DynamicsEnsemble(self.obs_dim, self.act_dim, cfg.model_ensemble,
                                           cfg.model_hidden, cfg.model_layers, cfg.model_lr,
-                                          cfg.norm_eps, cfg.norm_clip)
+                                          cfg.norm_eps, cfg.norm_clip, cfg.precision)
         self.relabeler = self._relabeler()
         self.rng = np.random.default_rng(cfg.seed)
         self.env.reset(seed=cfg.seed)  # seeds the env RNG; every episode resets again
         self.test_env.reset(seed=cfg.seed + TEST_SEED_OFFSET)
+        self._test_pool: list = []  # copies of the test env for lockstep evaluation
         self.epoch, self.env_steps, self.wall_s = 0, 0, 0.0
 
     def _relabeler(self):
@@ -145,11 +147,15 @@ class Run:
     # --- evaluation -----------------------------------------------------------------------
     def evaluate(self, episodes: int, j: int | None = None) -> tuple[float, list[Episode]]:
         """Success rate of subtask j's deterministic policy (default: the task) on the test
-        env, and its episodes (real trajectories, for the model diagnostics)."""
+        env, and its episodes (real trajectories, for the model diagnostics). The episodes
+        run in lockstep on copies of the test env, with the episodes and numbers that running
+        them one after another would give (`run_lockstep`, `DDPG.act_rows`)."""
         dec = self.dec
         sub = dec.subtasks[-1 if j is None else j]
-        eps = [run_episode(self.test_env, lambda o, g: test_action(self.agent, dec, o, g, j))
-               for _ in range(episodes)]
+        while len(self._test_pool) < episodes:
+            self._test_pool.append(make_env(self.cfg.env))
+        eps = run_lockstep(self.test_env, self._test_pool[:episodes],
+                           lambda o, g: test_actions(self.agent, dec, o, g, j))
         if j is None:
             wins = sum(e.success for e in eps)
         else:  # the subtask's own success at the end of the episode

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mrher.cli import resolve
+from mrher.config import resolve
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, make_env
 from mrher.imagine import curiosity, imagine_batch, mix

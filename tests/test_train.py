@@ -129,8 +129,7 @@ def test_eval_and_plot(tmp_path, capsys):
 
 
 def test_denormals_flush_by_default_and_old_runs_keep_them(tmp_path):
-    from mrher.cli import resolve
-    from mrher.config import Config
+    from mrher.config import Config, resolve
     from mrher.train import Run
 
     def denormals_kept() -> bool:  # a float32 denormal survives conversion and a multiply

@@ -96,7 +96,10 @@ def make_env(name: str, render_mode: str | None = None, **kwargs) -> gym.Env:
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             import gymnasium_robotics
         gym.register_envs(gymnasium_robotics)
-    return gym.make(spec.gym_id, render_mode=render_mode, **dict(spec.make_kwargs), **kwargs)
+    from mrher.envs.fastobs import speed_up
+
+    return speed_up(gym.make(spec.gym_id, render_mode=render_mode, **dict(spec.make_kwargs),
+                             **kwargs))
 
 
 def decomposition_for(name: str, env: gym.Env, decompose: bool, d: float) -> Decomposition:

@@ -1,0 +1,54 @@
+"""Retrain the first epochs of a committed run with the config its config.json records and
+compare the rows with its committed progress.csv (wall-clock columns aside).
+
+    python scripts/reproduce_run.py results/rher/FetchPush/seed0 --epochs 3 [--out DIR]
+
+Exit code 0 when every compared row is equal, 1 otherwise. This is how a change that must
+move no number is checked against the committed curves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+from mrher.config import Config
+from mrher.train import Run
+
+WALL = ("wall_s", "updates_per_s")
+
+
+def rows(path: Path, n: int) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in WALL} for r in csv.DictReader(f)][:n]
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run_dir", type=Path)
+    p.add_argument("--epochs", type=int, default=3)
+    p.add_argument("--out", type=Path, help="where to train (default: a temporary folder)")
+    args = p.parse_args()
+    cfg = Config.from_dict(json.loads((args.run_dir / "config.json").read_text()))
+    cfg.epochs, cfg.progress, cfg.tensorboard = args.epochs, False, False
+    out = args.out or Path(tempfile.mkdtemp(prefix="reproduce-"))
+    out.mkdir(parents=True, exist_ok=True)
+    Run(cfg, out).train()
+    ours, theirs = rows(out / "progress.csv", args.epochs), rows(
+        args.run_dir / "progress.csv", args.epochs)
+    same = ours == theirs
+    for a, b in zip(ours, theirs, strict=False):
+        diff = [k for k in b if a.get(k) != b[k]]
+        print(f"epoch {b['epoch']}: " + ("equal" if not diff else "differs in "
+                                          + ", ".join(f"{k} {a.get(k)} vs {b[k]}" for k in diff)))
+    print(f"{args.run_dir}: first {len(theirs)} epochs "
+          + ("reproduced bit for bit" if same else "NOT reproduced"))
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""The fast path: bf16 layers over fp32 masters, the batched ensemble, lockstep evaluation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from mrher import explore, nets
+from mrher.cli import main
+from mrher.config import resolve
+from mrher.episode import run_episode
+from mrher.nets import FusedAdam, mlp
+from mrher.train import Run
+
+
+def test_bf16_mlp_trains_fp32_masters_and_refreshes_its_copies_once_per_step():
+    torch.manual_seed(0)
+    net = mlp(13, 4, 64, 3, "bf16")
+    ref = mlp(13, 4, 64, 3, "fp32")
+    ref.load_state_dict(net.state_dict())
+    assert all(p.dtype == torch.float32 for p in net.parameters())
+    assert all(w.dtype == torch.bfloat16 for w in net.low) and len(net.low) == 6
+    x = torch.randn(32, 13)
+    out, out32 = net(x), ref(x)
+    assert out.dtype == torch.float32  # the output layer is fp32
+    assert (out - out32).abs().max() < 0.05 * out32.abs().max()
+    opt = FusedAdam(net, 1e-2)
+    before = [p.detach().clone() for p in net.hidden_params()]
+    opt.zero_grad()
+    net(x).pow(2).mean().backward()
+    opt.step()
+    # the masters moved, and the copies are the new masters rounded to bf16
+    assert all(not torch.equal(a, b) for a, b in zip(before, net.hidden_params(), strict=True))
+    for w, m in zip(net.low, net.hidden_params(), strict=True):
+        assert torch.equal(w, m.detach().to(torch.bfloat16))
+    # loading fp32 weights refreshes the copies too
+    net.load_state_dict(ref.state_dict())
+    assert torch.equal(net.low[0], ref[0].weight.detach().to(torch.bfloat16))
+
+
+def _grads(net, x):
+    xi = x.clone().requires_grad_()
+    (net(xi) * torch.linspace(-1, 1, 3)).sum().backward()
+    return [xi.grad, *(p.grad for p in net.parameters())]
+
+
+def test_hand_written_backward_is_autograds_when_the_low_precision_is_fp32(monkeypatch):
+    """The bf16 path's forward and backward, run with fp32 as its 'low' precision, give
+    exactly autograd's gradients: the formulas are right, what remains in bf16 is rounding."""
+    monkeypatch.setattr(nets, "LOW", torch.float32)
+    monkeypatch.setattr(nets, "_linear_relu", nets._linear_relu_eager)
+    torch.manual_seed(1)
+    net, ref = mlp(10, 3, 64, 3, "bf16"), mlp(10, 3, 64, 3, "fp32")
+    ref.load_state_dict(net.state_dict())
+    x = torch.randn(128, 10)
+    for g, r in zip(_grads(net, x), _grads(ref, x), strict=True):
+        assert torch.equal(g, r)
+
+
+def test_bf16_gradients_follow_the_fp32_ones():
+    torch.manual_seed(1)
+    net, ref = mlp(10, 3, 64, 3, "bf16"), mlp(10, 3, 64, 3, "fp32")
+    ref.load_state_dict(net.state_dict())
+    x = torch.randn(128, 10)
+    ours, theirs = _grads(net, x), _grads(ref, x)
+    for i, (g, r) in enumerate(zip(ours, theirs, strict=True)):
+        assert g.dtype == torch.float32 and g.shape == r.shape
+        # bf16 keeps 8 bits of mantissa; rounding compounds towards the input
+        assert (g - r).norm() < (0.15 if i == 0 else 0.05) * r.norm()
+    # with no input gradient asked for, the parameters still get theirs
+    net.zero_grad()
+    net(x).sum().backward()
+    assert all(p.grad is not None for p in net.parameters())
+
+
+def test_lockstep_evaluation_equals_episodes_one_after_another(tmp_path):
+    cfg = resolve({"algo": "rher", "env": "FetchPush", "precision": "fp32", "hidden": 32,
+                   "progress": False, "tensorboard": False})
+    run = Run(cfg, tmp_path)
+    run.store(run.collect_episode()[0])  # normalizer statistics, as after training
+    rng = run.test_env.unwrapped.np_random.bit_generator
+    start = rng.state
+    success, eps = run.evaluate(6)
+    after = rng.state
+    rng.state = start
+    one_by_one = [run_episode(run.test_env,
+                              lambda o, g: explore.test_action(run.agent, run.dec, o, g))
+                  for _ in range(6)]
+    assert success == sum(e.success for e in one_by_one) / 6
+    for e, f in zip(eps, one_by_one, strict=True):
+        assert np.array_equal(e.obs, f.obs) and np.array_equal(e.actions, f.actions)
+    # the test env's RNG goes on from the same place: the next evaluation matches too
+    assert rng.state == after
+
+
+def test_precision_is_recorded_and_kept_on_resume(tmp_path, capsys):
+    from conftest import TINY
+
+    run = tmp_path / "run"
+    args = ["--algo", "her", "--env", "FetchReach", *TINY]
+    assert main(["train", "--out", str(run), "--epochs", "1", "--precision", "fp32", *args]) == 0
+    assert '"precision": "fp32"' in (run / "config.json").read_text()
+    assert main(["train", "--resume", str(run), "--precision", "bf16"]) == 2
+    assert "cannot change precision" in capsys.readouterr().err
+    assert main(["train", "--out", str(tmp_path / "bad"), "--precision", "fp16", *args]) == 2
+    assert "fp16" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["FetchPush", "Drawer"])
+def test_cached_robot_observation_equals_gymnasium_robotics_own(name):
+    from mrher.envs import make_env
+
+    fast, stock = make_env(name), make_env(name)
+    stock.unwrapped._utils = stock.unwrapped._utils._utils  # the module's own robot_get_obs
+    rng = np.random.default_rng(0)
+    for od in zip(fast.reset(seed=3)[0].values(), stock.reset(seed=3)[0].values(), strict=True):
+        assert np.array_equal(*od)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, 4).astype(np.float32)
+        for x, y in zip(fast.step(a)[0].values(), stock.step(a)[0].values(), strict=True):
+            assert np.array_equal(x, y) and x.dtype == y.dtype
