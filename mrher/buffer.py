@@ -1,14 +1,35 @@
-"""Episode replay buffer: preallocated, episode-major float32 arrays with FIFO eviction.
+"""Episode replay buffer: preallocated, episode-major float32 arrays with FIFO eviction, and
+the minibatch the relabelers fill and the learner consumes.
 
-Layout (E episodes of T steps): obs (E, T+1, obs_dim), ag (E, T+1, goal_dim),
-g (E, T, goal_dim), actions (E, T, act_dim). Transition (e, t) is
-(obs[e, t], actions[e, t], obs[e, t+1], g[e, t]) and its reward uses ag[e, t+1].
+Layout (E episodes of T steps): obs (E, T+1, obs_dim), g (E, T, goal_dim), actions
+(E, T, act_dim). Transition (e, t) is (obs[e, t], actions[e, t], obs[e, t+1], g[e, t]); the
+achieved goals are slices of the observations (`Subtask.achieved`), so none are stored.
 """
 
 from __future__ import annotations
 
+import zlib
+from dataclasses import dataclass, field
+
 import numpy as np
 import torch
+
+
+@dataclass
+class Batch:
+    """A sampled, relabeled minibatch for one subtask. Shapes are (B, dim)."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+    obs2: np.ndarray
+    goal: np.ndarray  # the subtask's goal at t (relabeled where `relabeled`)
+    goal2: np.ndarray  # the goal the target networks see at t+1
+    reward: np.ndarray  # (B,) recomputed on phi(s_{t+1}) against `goal`
+    relabeled: np.ndarray  # (B,) bool
+    stats: dict[str, float] = field(default_factory=dict)
+
+
+ARRAYS = ("obs", "g", "actions")
 
 
 class EpisodeBuffer:
@@ -17,7 +38,6 @@ class EpisodeBuffer:
         self.max_episodes = max(1, capacity // T)
         E = self.max_episodes
         self.obs = np.zeros((E, T + 1, obs_dim), np.float32)
-        self.ag = np.zeros((E, T + 1, goal_dim), np.float32)
         self.g = np.zeros((E, T, goal_dim), np.float32)
         self.actions = np.zeros((E, T, act_dim), np.float32)
         self.n_stored = 0  # episodes ever stored; slot of episode i is i % max_episodes
@@ -27,10 +47,10 @@ class EpisodeBuffer:
         """Episodes currently held."""
         return min(self.n_stored, self.max_episodes)
 
-    def store(self, obs: np.ndarray, ag: np.ndarray, g: np.ndarray, actions: np.ndarray) -> int:
+    def store(self, obs: np.ndarray, g: np.ndarray, actions: np.ndarray) -> int:
         """Store one episode, evicting the oldest when full. Returns its slot."""
         slot = self.n_stored % self.max_episodes
-        self.obs[slot], self.ag[slot], self.g[slot], self.actions[slot] = obs, ag, g, actions
+        self.obs[slot], self.g[slot], self.actions[slot] = obs, g, actions
         self.n_stored += 1
         return slot
 
@@ -42,18 +62,34 @@ class EpisodeBuffer:
         t = rng.integers(0, self.T, size=n)
         return ep, t
 
-    # --- checkpointing: only the filled slots are kept ------------------------------------
+    # --- checkpointing: the filled slots, losslessly compressed ---------------------------
     def state_dict(self) -> dict:
         n = self.size
-        return {"obs": torch.from_numpy(self.obs[:n]), "ag": torch.from_numpy(self.ag[:n]),
-                "g": torch.from_numpy(self.g[:n]), "actions": torch.from_numpy(self.actions[:n]),
-                "n_stored": self.n_stored}
+        return {**{k: _pack(getattr(self, k)[:n]) for k in ARRAYS}, "n_stored": self.n_stored,
+                "episodes": n}
 
     def load_state_dict(self, state: dict) -> None:
-        n = state["obs"].shape[0]
-        if tuple(state["obs"].shape[1:]) != self.obs.shape[1:] or n > self.max_episodes:
-            raise ValueError(f"replay buffer shape {tuple(state['obs'].shape)}, expected "
+        """A state of either checkpoint format: packed arrays, or (format 1) raw tensors with
+        the achieved goals, which are dropped."""
+        n = state.get("episodes", state["obs"].shape[0])
+        arrays = {k: (state[k].numpy() if "episodes" not in state
+                      else _unpack(state[k], (n, *getattr(self, k).shape[1:])))
+                  for k in ARRAYS}
+        if arrays["obs"].shape[1:] != self.obs.shape[1:] or n > self.max_episodes:
+            raise ValueError(f"replay buffer shape {arrays['obs'].shape}, expected "
                              f"(<= {self.max_episodes}, {self.obs.shape[1:]})")
-        for k in ("obs", "ag", "g", "actions"):
-            getattr(self, k)[:n] = state[k].numpy()
+        for k, a in arrays.items():
+            getattr(self, k)[:n] = a
         self.n_stored = int(state["n_stored"])
+
+
+def _pack(a: np.ndarray) -> torch.Tensor:
+    """float32 array -> zlib of its byte planes (the four bytes of every float side by side:
+    exponents and high mantissa bytes repeat, so they compress), as a uint8 tensor."""
+    planes = np.ascontiguousarray(np.ascontiguousarray(a).view(np.uint8).reshape(-1, 4).T)
+    return torch.frombuffer(bytearray(zlib.compress(planes.tobytes(), 1)), dtype=torch.uint8)
+
+
+def _unpack(t: torch.Tensor, shape: tuple[int, ...]) -> np.ndarray:
+    planes = np.frombuffer(zlib.decompress(t.numpy().tobytes()), np.uint8).reshape(4, -1)
+    return np.ascontiguousarray(planes.T).view(np.float32).reshape(shape)

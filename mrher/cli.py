@@ -11,9 +11,10 @@ from pathlib import Path
 
 from mrher import provenance
 from mrher.bench.specs import SPECS
-from mrher.config import COSMETIC_FIELDS, Config, ConfigError, field_docs, resolve
+from mrher.config import RESUME_FREE_FIELDS, Config, ConfigError, Diverged, field_docs, resolve
 
 TYPES = {"int": int, "float": float, "str": str}
+DIVERGED = 3  # exit code of a run stopped by the divergence guard
 
 
 class _Parser(argparse.ArgumentParser):
@@ -67,20 +68,17 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)}
     if args.resume:
         run_dir = Path(args.resume)
-        cfg = checkpoint.load_config(run_dir)
+        checkpoint.load_config(run_dir)  # a clear error before the lock for a non-run dir
         lock = _lock(run_dir)
         changed = [k for k, v in overrides.items()
-                   if v is not None and k not in (*COSMETIC_FIELDS, "epochs")]
+                   if v is not None and k not in RESUME_FREE_FIELDS]
         if changed:
             raise ConfigError(f"cannot change {', '.join(changed)} when resuming {run_dir}")
-        for k in (*COSMETIC_FIELDS, "epochs"):
-            if overrides[k] is not None:
-                if k == "epochs" and overrides[k] <= 0:
-                    raise ConfigError(f"--epochs must be positive, got {overrides[k]}")
-                setattr(cfg, k, overrides[k])
-        state = checkpoint.read(run_dir)
-        run = Run(cfg, run_dir)
-        checkpoint.restore(run, state)
+        if overrides["epochs"] is not None and overrides["epochs"] <= 0:
+            raise ConfigError(f"--epochs {overrides['epochs']}: must be positive")
+        run = Run.from_dir(run_dir, **{k: overrides[k] for k in RESUME_FREE_FIELDS
+                                       if overrides[k] is not None})
+        cfg = run.cfg
         provenance.note_resume(run_dir)
     else:
         cfg = resolve(overrides)
@@ -115,7 +113,6 @@ def _policy_source(args: argparse.Namespace):
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from mrher import checkpoint
     from mrher.train import TEST_SEED_OFFSET, Run
 
     if args.episodes <= 0:
@@ -131,11 +128,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
               f"{meta['success']:.3f} over {meta['episodes']}")
         return 0
     run_dir = Path(args.run_dir)
-    cfg = checkpoint.load_config(run_dir)
-    cfg.tensorboard = cfg.progress = False
-    state = checkpoint.read(run_dir)
-    run = Run(cfg, run_dir)
-    checkpoint.restore(run, state)
+    run = Run.from_dir(run_dir, tensorboard=False, progress=False)
+    cfg = run.cfg
     seed = cfg.seed + TEST_SEED_OFFSET if args.seed is None else args.seed
     run.test_env.reset(seed=seed)
     success = run.evaluate(args.episodes)[0]
@@ -339,6 +333,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, CheckpointError, UnknownEnv, PolicyError) as e:
         print(f"mrher: error: {e}", file=sys.stderr)
         return 2
+    except Diverged as e:
+        print(f"mrher: error: {e}", file=sys.stderr)
+        return DIVERGED
     except KeyboardInterrupt:
         print("mrher: interrupted; resume from the last checkpoint with --resume", file=sys.stderr)
         return 130

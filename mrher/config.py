@@ -191,6 +191,12 @@ class ConfigError(ValueError):
     """A bad configuration value; the CLI prints it as one line and exits with code 2."""
 
 
+class Diverged(RuntimeError):
+    """A non-finite loss, Q value or parameter (`Run.check_finite`): the run stops before the
+    epoch is logged or checkpointed, so the last checkpoint is the last good state. The CLI
+    prints it as one line and exits with code 3."""
+
+
 def resolve(overrides: dict[str, Any]) -> Config:
     """Defaults, then the named algorithm's components, then `overrides` (None values are
     ignored, as for flags not given); resolved and validated."""

@@ -17,10 +17,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from mrher.buffer import Batch
 from mrher.config import Config
 from mrher.nets import FusedAdam, mlp
 from mrher.normalizer import Normalizer
-from mrher.relabel import Batch
 
 
 class Actor(nn.Module):

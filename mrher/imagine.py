@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from mrher.buffer import EpisodeBuffer
+from mrher.buffer import Batch, EpisodeBuffer
 from mrher.dynamics import DynamicsEnsemble
-from mrher.relabel import Batch, PolicyFn, future_index
+from mrher.relabel import PolicyFn, future_index
 from mrher.tasks import Decomposition
 
 

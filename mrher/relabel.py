@@ -11,32 +11,18 @@ the real ones, and the reward is recomputed on the real phi(s_{t+1}).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from mrher.buffer import EpisodeBuffer
+from mrher.buffer import Batch, EpisodeBuffer
 from mrher.tasks import Decomposition
 
 # policy(obs (B, obs_dim), goal (B, goal_dim), subtask j, use_target) -> actions (B, act_dim)
 PolicyFn = Callable[[np.ndarray, np.ndarray, int, bool], np.ndarray]
 # model(obs (B, obs_dim), actions (B, act_dim)) -> predicted next obs (B, obs_dim)
 ModelFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
-
-
-@dataclass
-class Batch:
-    """A sampled, relabeled minibatch for one subtask. Shapes are (B, dim)."""
-
-    obs: np.ndarray
-    actions: np.ndarray
-    obs2: np.ndarray
-    goal: np.ndarray  # the subtask's goal at t (relabeled where `relabeled`)
-    goal2: np.ndarray  # the goal the target networks see at t+1
-    reward: np.ndarray  # (B,) recomputed on phi(s_{t+1}) against `goal`
-    relabeled: np.ndarray  # (B,) bool
-    stats: dict[str, float] = field(default_factory=dict)
 
 
 class Relabeler(Protocol):

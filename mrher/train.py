@@ -19,7 +19,7 @@ from tqdm import tqdm
 from mrher import checkpoint
 from mrher.algos import uses_model
 from mrher.buffer import EpisodeBuffer
-from mrher.config import Config
+from mrher.config import RESUME_FREE_FIELDS, Config, ConfigError, Diverged
 from mrher.ddpg import DDPG
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
@@ -30,6 +30,10 @@ from mrher.logger import EpochLogger
 from mrher.relabel import Foresight, Future, ModelBased, episode_goals, sample_batch
 
 TEST_SEED_OFFSET = 10_000  # the test env draws its own goals, apart from training
+
+
+# the logged quantities that must stay finite (with their per-subtask variants)
+GUARDED = ("critic_loss", "actor_loss", "mean_q", "model_loss")
 
 
 class Run:
@@ -76,6 +80,60 @@ class Run:
                              cfg.fr_next_subtask, cfg.fr_reset_threshold)
         return ModelBased(self.dec, policy, model, cfg.mbr_steps, cfg.rollout_noise)
 
+    # --- checkpointing --------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Everything a resume needs to continue bit for bit."""
+        def env_rng(env) -> dict:
+            return env.unwrapped.np_random.bit_generator.state
+
+        return {
+            "config": self.cfg.to_dict(),
+            "epoch": self.epoch, "env_steps": self.env_steps, "wall_s": self.wall_s,
+            "agent": self.agent.state_dict(),
+            "model": self.model.state_dict() if self.model is not None else None,
+            "rng": self.rng.bit_generator.state,
+            "env_rng": env_rng(self.env), "test_env_rng": env_rng(self.test_env),
+            "torch_rng": torch.get_rng_state(),
+            "buffer": self.buffer.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from a checkpoint of the same config (CheckpointError otherwise)."""
+        checkpoint.check_config(state["config"], self.cfg)
+        try:
+            self.agent.load_state_dict(state["agent"])
+            if self.model is not None:
+                self.model.load_state_dict(state["model"])
+            self.buffer.load_state_dict(state["buffer"])
+        except (KeyError, RuntimeError, ValueError) as e:
+            raise checkpoint.CheckpointError(f"checkpoint does not fit this run: {e}") from None
+        self.rng.bit_generator.state = state["rng"]
+        self.env.unwrapped.np_random.bit_generator.state = state["env_rng"]
+        self.test_env.unwrapped.np_random.bit_generator.state = state["test_env_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self.epoch, self.env_steps, self.wall_s = (state["epoch"], state["env_steps"],
+                                                   state["wall_s"])
+
+    def save(self) -> None:
+        checkpoint.write(self.run_dir, self.state_dict())
+
+    @classmethod
+    def from_dir(cls, run_dir: Path | str, **changes) -> Run:
+        """The run in `run_dir` as its last checkpoint left it, ready to train on or to
+        analyse. `changes` may set the fields a resume may change (epochs, progress,
+        tensorboard); nothing is written until `train()`."""
+        run_dir = Path(run_dir)
+        cfg = checkpoint.load_config(run_dir)
+        bad = sorted(set(changes) - set(RESUME_FREE_FIELDS))
+        if bad:
+            raise ConfigError(f"cannot change {', '.join(bad)} when resuming {run_dir}")
+        for k, v in changes.items():
+            setattr(cfg, k, v)
+        state = checkpoint.read(run_dir)
+        run = cls(cfg, run_dir)
+        run.load_state_dict(state)
+        return run
+
     @property
     def epochs(self) -> int:
         return self.cfg.epochs or self.spec.epochs
@@ -87,23 +145,22 @@ class Run:
         cfg, dec = self.cfg, self.dec
         od, _ = self.env.reset()
         obs = np.empty((self.T + 1, self.obs_dim), np.float32)
-        ag = np.empty((self.T + 1, self.goal_dim), np.float32)
         acts = np.empty((self.T, self.act_dim), np.float32)
         g = np.empty((self.T, self.goal_dim), np.float32)
         stages = np.zeros(dec.n_stages)
         info: dict = {}
         for t in range(self.T):
-            obs[t], ag[t], g[t] = od["observation"], od["achieved_goal"], od["desired_goal"]
+            obs[t], g[t] = od["observation"], od["desired_goal"]
             stages[dec.stage(obs[t])] += 1
             acts[t], _ = explore_action(self.agent, dec, obs[t], g[t], self.rng, cfg.noise_eps,
                                         cfg.random_eps, cfg.sges_reach_prob)
             od, _, _, _, info = self.env.step(acts[t])
-        obs[self.T], ag[self.T] = od["observation"], od["achieved_goal"]
+        obs[self.T] = od["observation"]
         self.env_steps += self.T
-        return dict(obs=obs, ag=ag, g=g, actions=acts), float(info["is_success"]), stages
+        return dict(obs=obs, g=g, actions=acts), float(info["is_success"]), stages
 
     def store(self, ep: dict[str, np.ndarray]) -> None:
-        self.buffer.store(ep["obs"], ep["ag"], ep["g"], ep["actions"])
+        self.buffer.store(ep["obs"], ep["g"], ep["actions"])
         ratio = self.cfg.relabel_ratio if self.cfg.relabel != "none" else 0.0
         goals = [episode_goals(ep["obs"], ep["g"], self.dec, j, ratio, self.rng)
                  for j in range(self.dec.n_subtasks)]
@@ -195,8 +252,9 @@ class Run:
         try:
             while self.epoch < self.epochs:
                 row = self.train_epoch(bar)
+                self.check_finite(row)
                 logger.write(row)
-                checkpoint.save(self)
+                self.save()
                 bar.set_postfix(test=f"{row['test_success']:.2f}", steps=self.env_steps)
                 if not cfg.progress:  # a plain line per epoch for logs of background runs
                     print(f"epoch {self.epoch}/{self.epochs} env_steps {self.env_steps} "
@@ -205,6 +263,21 @@ class Run:
         finally:
             bar.close()
             logger.close()
+
+    def check_finite(self, row: dict[str, float]) -> None:
+        """Raise Diverged naming the epoch and the first non-finite quantity."""
+        for k, v in row.items():
+            if k.split("_reach")[0] in GUARDED and not np.isfinite(v):
+                raise Diverged(f"run diverged at epoch {self.epoch}: {k} is {v}; the last "
+                               f"checkpoint (epoch {self.epoch - 1}) is kept")
+        nets = {"actor": self.agent.actor, "critic": self.agent.critic}
+        if self.model is not None:
+            nets["dynamics model"] = self.model.models
+        for name, net in nets.items():
+            if not all(torch.isfinite(p).all() for p in net.parameters()):
+                raise Diverged(f"run diverged at epoch {self.epoch}: the {name}'s parameters "
+                               f"are not finite; the last checkpoint (epoch {self.epoch - 1}) "
+                               "is kept")
 
     def train_epoch(self, bar: tqdm) -> dict[str, float]:
         cfg = self.cfg

@@ -27,7 +27,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mrher import checkpoint
 from mrher.episode import Episode
 from mrher.relabel import Foresight, Future, future_index, reset_goals, virtual_goals
 from mrher.train import Run
@@ -117,7 +116,7 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=30)
     args = p.parse_args()
     for run_dir in args.run_dirs:
-        run = checkpoint.load_run(run_dir)
+        run = Run.from_dir(run_dir, tensorboard=False)
         print(f"{run_dir}:\n  Q calibration: {q_calibration(run, args.episodes)}")
         if run.dec.n_subtasks > 1:
             print(f"  guide policy: {guide_policy(run, args.episodes)}")

@@ -23,7 +23,7 @@ def hand_episode(T: int, e: int) -> dict[str, np.ndarray]:
     obs = np.zeros((T + 1, 6), np.float32)
     obs[:, 0], obs[:, 1] = t, e
     obs[:, 3], obs[:, 4], obs[:, 5] = 10 * t, 10 * e, 10
-    return dict(obs=obs, ag=obs[:, 3:6].copy(), g=-np.ones((T, 3), np.float32),
+    return dict(obs=obs, g=-np.ones((T, 3), np.float32),
                 actions=np.zeros((T, 4), np.float32))
 
 
@@ -33,7 +33,7 @@ def hand_buffer() -> EpisodeBuffer:
     buf = EpisodeBuffer(capacity=5 * T, T=T, obs_dim=6, goal_dim=3, act_dim=4)
     for e in range(5):
         ep = hand_episode(T, e)
-        buf.store(ep["obs"], ep["ag"], ep["g"], ep["actions"])
+        buf.store(ep["obs"], ep["g"], ep["actions"])
     return buf
 
 

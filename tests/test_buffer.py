@@ -12,14 +12,13 @@ def test_transition_indexing_at_episode_boundaries(hand_buffer):
         assert hand_buffer.obs[e, T - 1, 0] == T - 1
         assert hand_buffer.obs[e, T, 0] == T
         assert hand_buffer.obs[e, T, 1] == e  # never the next episode's first state
-        assert hand_buffer.ag[e, T, 0] == 10 * T
 
 
 def test_sampling_ranges():
     buf = EpisodeBuffer(capacity=40, T=10, obs_dim=6, goal_dim=3, act_dim=4)
     for e in range(2):
         ep = hand_episode(10, e)
-        buf.store(ep["obs"], ep["ag"], ep["g"], ep["actions"])
+        buf.store(ep["obs"], ep["g"], ep["actions"])
     ep, t = buf.sample_index(np.random.default_rng(0), 10_000)
     assert set(ep) == {0, 1}  # only filled slots
     assert t.min() == 0 and t.max() == 9
@@ -29,7 +28,7 @@ def test_fifo_wraparound():
     buf = EpisodeBuffer(capacity=30, T=10, obs_dim=6, goal_dim=3, act_dim=4)  # 3 episodes
     for e in range(5):
         ep = hand_episode(10, e)
-        buf.store(ep["obs"], ep["ag"], ep["g"], ep["actions"])
+        buf.store(ep["obs"], ep["g"], ep["actions"])
     assert buf.size == 3 and buf.n_stored == 5
     # episodes 3 and 4 overwrote the oldest slots 0 and 1; slot 2 still holds episode 2
     np.testing.assert_array_equal(buf.obs[:, 0, 1], [3, 4, 2])
@@ -39,3 +38,28 @@ def test_empty_buffer_error():
     buf = EpisodeBuffer(capacity=30, T=10, obs_dim=6, goal_dim=3, act_dim=4)
     with pytest.raises(RuntimeError, match="empty replay buffer"):
         buf.sample_index(np.random.default_rng(0), 4)
+
+
+def test_checkpoint_state_is_lossless_and_smaller(hand_buffer):
+    rng = np.random.default_rng(0)
+    hand_buffer.obs[:] += rng.normal(size=hand_buffer.obs.shape).astype(np.float32)
+    state = hand_buffer.state_dict()
+    other = EpisodeBuffer(capacity=50, T=10, obs_dim=6, goal_dim=3, act_dim=4)
+    other.load_state_dict(state)
+    for k in ("obs", "g", "actions"):
+        np.testing.assert_array_equal(getattr(other, k), getattr(hand_buffer, k))
+    assert other.n_stored == hand_buffer.n_stored
+    raw = sum(getattr(hand_buffer, k).nbytes for k in ("obs", "g", "actions"))
+    assert sum(state[k].numel() for k in ("obs", "g", "actions")) < raw
+
+
+def test_a_first_format_buffer_state_still_loads(hand_buffer):
+    import torch
+
+    old = {k: torch.from_numpy(getattr(hand_buffer, k)[:5].copy()) for k in ("obs", "g",
+                                                                          "actions")}
+    old["ag"] = old["obs"][:, :, 3:6].clone()
+    old["n_stored"] = 5
+    other = EpisodeBuffer(capacity=50, T=10, obs_dim=6, goal_dim=3, act_dim=4)
+    other.load_state_dict(old)
+    np.testing.assert_array_equal(other.obs, hand_buffer.obs)

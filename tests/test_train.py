@@ -16,9 +16,9 @@ import torch
 
 import mrher
 from conftest import TINY
-from mrher import checkpoint
 from mrher.algos import ALGOS
 from mrher.cli import main
+from mrher.train import Run
 
 WALL = ("wall_s", "updates_per_s")  # wall-clock columns, the only ones allowed to differ
 
@@ -61,7 +61,7 @@ def test_resume_equals_uninterrupted(tmp_path, algo, env):
     assert len(rows(tmp_path / "straight")) == 2
     # a finished run loads back for analysis, exactly where it stopped, writing nothing
     before = sorted(p.name for p in (tmp_path / "resumed").iterdir())
-    run = checkpoint.load_run(tmp_path / "resumed")
+    run = Run.from_dir(tmp_path / "resumed", tensorboard=False)
     assert (run.epoch, run.env_steps) == (2, int(rows(tmp_path / "resumed")[-1]["env_steps"]))
     assert sorted(p.name for p in (tmp_path / "resumed").iterdir()) == before
     # the code a run was made with is on record (in a git checkout, as CI's clean clone is)
@@ -147,3 +147,32 @@ def test_denormals_flush_by_default_and_old_runs_keep_them(tmp_path):
         assert denormals_kept()
     finally:
         torch.set_flush_denormal(False)
+
+
+def test_a_diverged_run_stops_keeps_its_last_good_checkpoint_and_resumes(tmp_path, capsys,
+                                                                        monkeypatch):
+    from mrher.ddpg import DDPG
+
+    run = tmp_path / "run"
+    straight = tmp_path / "straight"
+    args = ["--algo", "her", "--env", "FetchReach"]
+    train(straight, *args, "--epochs", "2")
+    train(run, *args, "--epochs", "1")
+    good = (run / "checkpoint.pt").read_bytes()
+    real = DDPG.update
+
+    def poisoned(self, batch, j):  # a NaN enters the critic during epoch 2
+        info = real(self, batch, j)
+        with torch.no_grad():
+            next(self.critic.parameters())[0, 0] = float("nan")
+        return info
+
+    monkeypatch.setattr(DDPG, "update", poisoned)
+    assert main(["train", "--resume", str(run), "--epochs", "2"]) == 3
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "diverged at epoch 2" in err and "critic" in err
+    assert (run / "checkpoint.pt").read_bytes() == good
+    assert len(rows(run)) == 1
+    monkeypatch.setattr(DDPG, "update", real)
+    assert main(["train", "--resume", str(run), "--epochs", "2"]) == 0
+    assert rows(run) == rows(straight)

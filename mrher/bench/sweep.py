@@ -49,6 +49,8 @@ def execute(job: Job, root: Path) -> tuple[Job, str]:
     with open(run_dir / "train.log", "a") as log:
         code = subprocess.call([sys.executable, "-m", "mrher.cli", *argv], stdout=log,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    if code == 3:  # mrher.cli.DIVERGED: its last good checkpoint is kept
+        return job, "diverged (exit 3): resume it with a changed config or leave it"
     if code != 0:
         tail = (run_dir / "train.log").read_text().strip().splitlines()[-1:]
         return job, f"failed (exit {code}): {tail[0] if tail else ''}"
