@@ -88,10 +88,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         if (run_dir / checkpoint.FILE).exists():
             raise ConfigError(f"{run_dir} already holds a run; continue it with "
                               f"--resume {run_dir}, or pick another --out")
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "config.json").write_text(cfg.to_json() + "\n")
         (run_dir / "command.txt").write_text("mrher " + shlex.join(argv) + "\n")
-        provenance.write(run_dir)
         run = Run(cfg, run_dir)
     run.train()
     lock.close()

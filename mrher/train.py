@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from mrher import checkpoint
+from mrher import checkpoint, provenance
 from mrher.algos import uses_model
 from mrher.buffer import EpisodeBuffer
 from mrher.config import RESUME_FREE_FIELDS, Config, ConfigError, Diverged
@@ -37,12 +37,12 @@ GUARDED = ("critic_loss", "actor_loss", "mean_q", "model_loss")
 
 
 class Run:
-    def __init__(self, cfg: Config, run_dir: Path) -> None:
+    def __init__(self, cfg: Config, run_dir: Path | str) -> None:
         torch.set_num_threads(1)  # reproducible, and faster for these small matrices
         torch.set_flush_denormal(cfg.flush_denormals)  # per thread; see Config
         cfg = cfg.resolved()  # the algorithm's components, checked; a no-op on a saved config
         torch.manual_seed(cfg.seed)
-        self.cfg, self.run_dir = cfg, run_dir
+        self.cfg, self.run_dir = cfg, Path(run_dir)
         self.spec = get_spec(cfg.env)
         self.env, self.test_env = make_env(cfg.env), make_env(cfg.env)
         d = cfg.stage_threshold or self.spec.stage_threshold
@@ -243,7 +243,13 @@ class Run:
         return cols
 
     def train(self) -> None:
+        """Train to `epochs`, logging and checkpointing after every epoch. A fresh run first
+        writes its config.json and versions.json, so `Run.from_dir` can continue it."""
         cfg = self.cfg
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if self.epoch == 0:  # a fresh run (a resumed one has a checkpoint of epoch >= 1)
+            (self.run_dir / "config.json").write_text(cfg.to_json() + "\n")
+            provenance.write(self.run_dir)
         logger = EpochLogger(self.run_dir, self.columns(), cfg.tensorboard, self.epoch)
         total = self.epochs * cfg.episodes_per_epoch
         bar = tqdm(total=total, initial=self.epoch * cfg.episodes_per_epoch,

@@ -1,0 +1,114 @@
+"""The learner's maths on tiny networks: the target and its clamp, the action L2 term, the
+GCSL mask, Polyak averaging."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from mrher.buffer import Batch
+from mrher.config import Config
+from mrher.ddpg import DDPG
+
+OBS, GOAL, ACT, B = 5, 3, 2, 16
+
+
+def agent(**over) -> DDPG:
+    torch.manual_seed(0)
+    cfg = Config(algo="her", hidden=8, layers=2, precision="fp32", lr_critic=1e-12,
+                 lr_actor=1e-12, **over).resolved()
+    return DDPG(cfg, OBS, GOAL, ACT, n_subtasks=1)
+
+
+def batch(rng, relabeled=None) -> Batch:
+    f = np.float32
+    return Batch(obs=rng.normal(size=(B, OBS)).astype(f),
+                 actions=rng.uniform(-1, 1, (B, ACT)).astype(f),
+                 obs2=rng.normal(size=(B, OBS)).astype(f),
+                 goal=rng.normal(size=(B, GOAL)).astype(f),
+                 goal2=rng.normal(size=(B, GOAL)).astype(f),
+                 reward=-(rng.random(B) < 0.5).astype(f),
+                 relabeled=np.zeros(B, bool) if relabeled is None else relabeled)
+
+
+def expected_losses(ag: DDPG, b: Batch, gcsl_alpha: float = 0.0) -> tuple[float, float]:
+    """Critic and actor losses written out from the paper's / baselines' formulas, on the
+    networks as they are before the update (the learning rates are ~0, so the actor loss
+    after the critic step is the same to 1e-6)."""
+    cfg = ag.cfg
+    with torch.no_grad():
+        x, x2 = ag.encode(b.obs, b.goal, 0), ag.encode(b.obs2, b.goal2, 0)
+        q2 = ag.critic_target(x2, ag.actor_target(x2)).squeeze(1).numpy()
+        y = np.clip(b.reward + cfg.gamma * q2, -1 / (1 - cfg.gamma), 0.0)
+        q = ag.critic(x, torch.from_numpy(b.actions)).squeeze(1).numpy()
+        pi = ag.actor(x)
+        qpi = ag.critic(x, pi).squeeze(1).numpy()
+    pi = pi.numpy()
+    actor = -qpi.mean() + cfg.action_l2 * (pi ** 2).mean()
+    m = b.relabeled
+    if gcsl_alpha > 0 and m.any():
+        actor += gcsl_alpha * ((pi[m] - b.actions[m]) ** 2).sum(1).mean()
+    return float(((q - y) ** 2).mean()), float(actor)
+
+
+def test_critic_and_actor_losses_follow_the_formulas():
+    ag, rng = agent(), np.random.default_rng(0)
+    b = batch(rng)
+    want = expected_losses(ag, b)
+    got = ag.update(b, 0)
+    assert got["critic_loss"] == pytest.approx(want[0], rel=1e-5)
+    assert got["actor_loss"] == pytest.approx(want[1], rel=1e-5)
+
+
+@pytest.mark.parametrize("bias,bound", [(1e3, 0.0), (-1e4, -1 / (1 - 0.98))])
+def test_the_target_is_clamped_to_the_return_range(bias, bound):
+    """A target critic far above 0 (or below -1/(1-gamma)) gives targets at the bound."""
+    ag, rng = agent(), np.random.default_rng(1)
+    with torch.no_grad():
+        ag.critic_target.net[-1].bias.fill_(bias)
+    b = batch(rng)
+    with torch.no_grad():
+        q = ag.critic(ag.encode(b.obs, b.goal, 0), torch.from_numpy(b.actions)).squeeze(1)
+    want = float(((q.numpy() - bound) ** 2).mean())
+    assert ag.update(b, 0)["critic_loss"] == pytest.approx(want, rel=1e-5)
+
+
+def test_action_l2_adds_the_mean_squared_action():
+    rng = np.random.default_rng(2)
+    b = batch(rng)
+    with_l2, without = agent(action_l2=1.0), agent(action_l2=0.0)
+    with torch.no_grad():
+        pi = with_l2.actor(with_l2.encode(b.obs, b.goal, 0)).numpy()
+    diff = with_l2.update(b, 0)["actor_loss"] - without.update(b, 0)["actor_loss"]
+    assert diff == pytest.approx(float((pi ** 2).mean()), rel=1e-4)
+
+
+def test_gcsl_term_counts_only_relabeled_rows():
+    rng = np.random.default_rng(3)
+    mask = np.arange(B) % 4 == 0
+    b = batch(rng, relabeled=mask)
+    ag = agent(gcsl_alpha=3.0)
+    want = expected_losses(ag, b, gcsl_alpha=3.0)[1]
+    assert ag.update(b, 0)["actor_loss"] == pytest.approx(want, rel=1e-5)
+    # only relabeled rows' actions enter the actor loss (its other terms do not read actions)
+    b2 = copy.deepcopy(b)
+    b2.actions[~mask] = 0.0
+    assert agent(gcsl_alpha=3.0).update(b2, 0)["actor_loss"] == pytest.approx(want, rel=1e-5)
+    b3 = copy.deepcopy(b)
+    b3.actions[mask] = 0.0
+    assert agent(gcsl_alpha=3.0).update(b3, 0)["actor_loss"] != pytest.approx(want, rel=1e-3)
+
+
+def test_polyak_averaging_moves_targets_by_one_minus_tau():
+    ag = agent(polyak=0.95)
+    with torch.no_grad():
+        for p in ag.actor.parameters():
+            p.add_(1.0)
+    before = [p.clone() for p in ag.actor_target.parameters()]
+    online = [p.clone() for p in ag.actor.parameters()]
+    ag.update_targets()
+    for t, b, o in zip(ag.actor_target.parameters(), before, online, strict=True):
+        assert torch.allclose(t, 0.95 * b + 0.05 * o, atol=1e-7)
