@@ -156,8 +156,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-    from mrher.bench import specs
-    from mrher.bench.table import load, markdown, missing_cells
+    from mrher.bench.table import load, markdown, report
 
     root = Path(args.results_dir)
     if args.window < 1:
@@ -168,29 +167,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     table = markdown(curves, args.window)
     print(table)
     if args.out:
-        # one-core seconds per epoch where no run was measured yet: from our FetchPush runs
-        # (her, rher, mrher) and per-iteration timings (iher, mher), one job per core
-        default = {"her": 27.0, "rher": 50.0, "mrher": 135.0, "iher": 55.0, "mher": 67.0}
-        left = {name: missing_cells(root, specs.spec(name), default)
-                for name in specs.SPECS if name != "smoke"}
-        missing = left["table1"]
-        totals = []
-        for name, runs in left.items():
-            hours = sum(m for _, m in runs) / 60
-            totals.append(f"| `{name}` | {len(runs)} | {hours:.1f} h | {hours / 2:.1f} h |")
-        text = [
-            "# Table 1: env steps to 0.9 / 0.95 mean test success", "",
-            f"Made by `mrher table {root} --out {args.out}` from the committed CSVs. Cells: point "
-            "estimate [95% percentile-bootstrap CI over seeds]; smoothed = trailing moving "
-            f"average over {args.window} epochs. The paper's numbers are on the v1 tasks.", "",
-            table, "", "## What is still missing", "",
-            "Runs not yet complete per sweep, and their estimated time on this machine (one "
-            "run per core; Drawer/Insert/PickAndPlace estimated from FetchPush's cost per "
-            "epoch, which they roughly share):", "",
-            "| sweep | runs left | one core | 2 cores |", "|---|---|---|---|", *totals, "",
-            "### Cells of Table 1 still missing", "",
-            *([f"- {m}" for m, _ in missing] or ["- none"]), ""]
-        Path(args.out).write_text("\n".join(text))
+        Path(args.out).write_text(report(root, Path(args.out), args.window, table))
         print(f"wrote {args.out}")
     return 0
 
@@ -306,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
     tb = sub.add_parser("table", help="env steps to 0.9/0.95 success per (algo, env)")
     tb.add_argument("results_dir")
     tb.add_argument("--window", type=_typed("window", int), default=3,
-                    help="smoothing window in epochs")
+                    help="epochs a crossing must hold for the second measure")
     tb.add_argument("--out", help="also write a Markdown report (e.g. results/TABLE1.md)")
     return p
 

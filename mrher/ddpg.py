@@ -141,7 +141,12 @@ class DDPG:
         self.critic_opt.step()
 
         pi = self.actor(x)
-        actor_loss = -self.critic(x, pi).mean() + cfg.action_l2 * pi.pow(2).mean()
+        # the actor's loss needs no critic weight gradients: fp32 autograd skips them through
+        # `backward(inputs=...)`, the bf16 backward is told here
+        self.critic.net.param_grads = False
+        q_pi = self.critic(x, pi)
+        self.critic.net.param_grads = True
+        actor_loss = -q_pi.mean() + cfg.action_l2 * pi.pow(2).mean()
         if cfg.gcsl_alpha > 0 and batch.relabeled.any():
             # MHER's supervised term: imitate the real action for the relabeled goal
             m = torch.from_numpy(batch.relabeled)

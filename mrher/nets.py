@@ -72,13 +72,16 @@ class _LowPrecisionMLP(torch.autograd.Function):
     def backward(ctx, gy: torch.Tensor):
         (out_w,) = ctx.saved_tensors
         hs, low = ctx.hs, ctx.low
+        # the actor's step backpropagates through the critic for its input only
+        weights = ctx.needs_input_grad[2]
         grads: list[torch.Tensor | None] = [None] * len(low)
-        out_grads = [gy.t().mm(ctx.h), gy.sum(0)]
+        out_grads = [gy.t().mm(ctx.h), gy.sum(0)] if weights else [None, None]
         g = gy.mm(out_w).to(LOW)
         for layer in range(len(low) // 2 - 1, -1, -1):
             g = torch.ops.aten.threshold_backward(g, hs[layer + 1], 0)
-            grads[2 * layer] = g.t().mm(hs[layer]).float()
-            grads[2 * layer + 1] = g.sum(0).float()
+            if weights:
+                grads[2 * layer] = g.t().mm(hs[layer]).float()
+                grads[2 * layer + 1] = g.sum(0).float()
             if layer > 0 or ctx.needs_input_grad[0]:
                 g = g.mm(low[2 * layer])
         dx = g.float() if ctx.needs_input_grad[0] else None
@@ -103,6 +106,7 @@ class MLP(nn.Sequential):
         mods.append(Dense(hidden, out))
         super().__init__(*mods)
         self.precision = precision
+        self.param_grads = True  # False: backward computes the input's gradient only
         # bf16 copies of the hidden layers' (weight, bias), flat, refreshed by `sync`
         self.low: list[torch.Tensor] = []
         if precision == "bf16":
@@ -126,7 +130,9 @@ class MLP(nn.Sequential):
         if not self.low:
             return super().forward(x)
         if torch.is_grad_enabled():
-            return _LowPrecisionMLP.apply(x, self, *self.parameters())
+            params = self.parameters() if self.param_grads else (
+                p.detach() for p in self.parameters())
+            return _LowPrecisionMLP.apply(x, self, *params)
         n = x.shape[0]
         rows = n if n <= ROW_BUCKET else -(-n // ROW_BUCKET) * ROW_BUCKET
         h, low = x.to(LOW), self.low

@@ -9,17 +9,43 @@ import numpy as np
 import pytest
 
 from mrher.bench import specs, sweep
-from mrher.bench.table import Curves, bootstrap_steps, per_seed, smooth, steps_to
+from mrher.bench.table import Curves, bootstrap_steps, cell, per_seed, steps_to, steps_to_holding
 from mrher.cli import main
 
 
-def test_steps_to_and_smoothing():
-    steps = np.array([1000.0, 2000, 3000, 4000])
-    assert steps_to(steps, np.array([0.1, 0.95, 0.5, 1.0]), 0.95) == 2000
-    assert steps_to(steps, np.array([0.1, 0.2, 0.5, 0.9]), 0.95) == np.inf
-    np.testing.assert_allclose(smooth(np.array([0.0, 1.0, 1.0, 0.0]), 2), [0, 0.5, 1, 0.5])
-    # the trailing window delays a one-epoch spike instead of anticipating it
-    assert steps_to(steps, smooth(np.array([0.0, 1.0, 0.0, 0.0]), 3), 0.3) == 2000
+def test_first_crossing_and_the_first_crossing_that_holds():
+    steps = np.array([1000.0, 2000, 3000, 4000, 5000, 6000])
+    mean = np.array([0.1, 0.95, 0.5, 0.96, 0.97, 0.99])
+    assert steps_to(steps, mean, 0.95) == 2000
+    assert steps_to(steps, np.array([0.1, 0.2, 0.5, 0.9, 0.9, 0.9]), 0.95) == np.inf
+    # a one-epoch spike does not hold; the run from epoch 4 on does
+    assert steps_to_holding(steps, mean, 0.95, 3) == 4000
+    assert steps_to_holding(steps, np.array([0.1, 0.95, 0.95, 0.5, 0.95, 0.95]), 0.95, 3) == \
+        np.inf
+    assert steps_to_holding(steps, mean, 0.95, 1) == 2000
+    # per seed (rows) at once
+    both = steps_to_holding(steps, np.stack([mean, np.ones(6)]), 0.95, 3)
+    np.testing.assert_array_equal(both, [4000, 1000])
+
+
+def test_cells_below_five_seeds_show_the_seeds_range_never_a_ci():
+    steps = np.arange(1, 11) * 1000.0
+    success = np.array([[float(e >= 3 + s) for e in range(10)] for s in range(5)])
+    two = Curves("x", "Env", steps, success[:2], ["seed0", "seed1"], 1.0)
+    assert cell(two, 0.95, 1) == "5K (seeds 4K-5K)"
+    five = Curves("x", "Env", steps, success, [f"seed{s}" for s in range(5)], 1.0)
+    assert cell(five, 0.95, 1).startswith("8K [CI ")
+    one = Curves("x", "Env", steps, success[:1], ["seed0"], 1.0)
+    assert cell(one, 0.95, 1) == "4K"
+
+
+def test_a_cell_that_mixes_numerics_says_which_seeds_have_which():
+    steps = np.arange(1, 3) * 1000.0
+    c = Curves("mrher", "FetchPush", steps, np.zeros((3, 2)), ["seed0", "seed1", "seed3"], 1.0,
+               ["fp32/ieee", "fp32/ieee", "fp32/ftz"])
+    assert c.numerics_label() == "MIXED fp32/ftz (3); fp32/ieee (0,1)"
+    c.numerics = ["bf16/ftz"] * 3
+    assert c.numerics_label() == "bf16/ftz"
 
 
 def test_bootstrap_ci_brackets_the_seeds():
@@ -27,12 +53,12 @@ def test_bootstrap_ci_brackets_the_seeds():
     # seed s reaches 1.0 at epoch 3 + s and stays
     success = np.array([[float(e >= 3 + s) for e in range(10)] for s in range(5)])
     c = Curves("x", "Env", steps, success, [f"seed{s}" for s in range(5)], 1.0)
-    point, lo, hi = bootstrap_steps(c, 0.95, window=1)
+    point, lo, hi = bootstrap_steps(c, 0.95, 1)
     assert point == 8000  # the mean reaches 0.95 only once every seed has
     assert 4000 <= lo <= point <= hi <= 8000
     # a threshold nobody reaches: the upper bound is "not reached"
     c2 = Curves("x", "Env", steps, success * 0.5, c.seeds, 1.0)
-    assert bootstrap_steps(c2, 0.95, window=1) == (np.inf, np.inf, np.inf)
+    assert bootstrap_steps(c2, 0.95, 1) == (np.inf, np.inf, np.inf)
 
 
 def test_per_seed_column_lists_each_seeds_own_crossing():
@@ -49,7 +75,12 @@ def test_specs_name_every_paper_cell():
     assert {j.seed for j in t1} == {0, 1, 2, 3, 4}
     fig4 = {j.label for j in specs.spec("fig4")}
     assert fig4 == {"mrher-n1", "mrher", "mrher-n5", "mrher-n7"}
-    assert {j.algo for j in specs.spec("fig5")} == {"mrher", "rher", "ddpg-fr", "rher-mbr"}
+    assert {j.label for j in specs.spec("fig5")} == {"mrher", "rher", "ddpg-fr", "rher-mbr",
+                                                     "rher-eps0.05"}
+    control = specs.spec("control")
+    assert {(j.label, j.env) for j in control} == {("rher-eps0.05", "FetchPush"),
+                                                   ("rher-eps0.05", "FetchPickAndPlace")}
+    assert len(control) == 10 and "--random-eps" in control[0].argv(specs.Path("r"))
     fr = specs.spec("fr-reset", seeds=(0, 1))
     assert {(j.label, dict(j.overrides)["fr_reset_threshold"]) for j in fr} == {
         ("mrher-noreset", "-1"), ("mrher-reset5mm", "0.005")}
@@ -80,7 +111,7 @@ def test_smoke_sweep_local_then_table_and_plot(tmp_path, capsys):
     for algo in ("her", "rher", "mrher"):
         assert f"| {algo} | FetchPush | 2 |" in text
     assert "Cells of Table 1 still missing" in text and "iher FetchPickAndPlace seed 4" in text
-    assert "| `fig5` | 20 |" in text  # no fig5 run exists yet: all 4 x 5 left
+    assert "| `fig5` | 25 |" in text  # no fig5 run exists yet: all 5 x 5 left
     assert main(["plot", str(root), "--out", str(tmp_path / "figs")]) == 0
     assert (tmp_path / "figs" / "FetchPush.png").read_bytes()[:4] == b"\x89PNG"
 

@@ -1,5 +1,6 @@
 """Learning-curve figures of a results root: per environment, every algorithm's seed-mean test
-success against env steps, with a 95% bootstrap band over seeds."""
+success against env steps, with a band: a 95% bootstrap band over seeds with 5 or more seeds,
+the seeds' range (min to max) with fewer. A curve whose seeds mix numerics says so."""
 
 from __future__ import annotations
 
@@ -7,14 +8,17 @@ from pathlib import Path
 
 import numpy as np
 
-from mrher.bench.table import Curves, load
+from mrher.bench.table import CI_SEEDS, Curves, load
 from mrher.plot import style_success_axes
 
 
 def band(c: Curves, n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean curve and its 2.5/97.5 percentiles over seed resamples, each (E,)."""
+    """Mean curve and its band, each (E,): the 2.5/97.5 percentiles over seed resamples with
+    5 or more seeds, else the seeds' min and max."""
     rng = np.random.default_rng(seed)
     S = c.success.shape[0]
+    if S < CI_SEEDS:
+        return c.success.mean(0), c.success.min(0), c.success.max(0)
     boot = c.success[rng.integers(0, S, size=(n, S))].mean(1)
     lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)
     return c.success.mean(0), lo, hi
@@ -38,9 +42,11 @@ def plot_root(root: Path, out_dir: Path) -> list[Path]:
         for c in (c for c in curves if c.env == env):
             mean, lo, hi = band(c)
             x = c.steps / 1000
-            line, = ax.plot(x, mean, label=f"{c.label} (n={len(c.seeds)})")
+            mixed = " MIXED numerics" if c.numerics_label().startswith("MIXED") else ""
+            line, = ax.plot(x, mean, label=f"{c.label} (n={len(c.seeds)}){mixed}")
             ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
-        ax.set_title(f"{env}: mean test success, 95% bootstrap CI over seeds", fontsize=9)
+        ax.set_title(f"{env}: mean test success; band: 95% bootstrap CI (n >= {CI_SEEDS}), "
+                     "seeds' range (n < 5)", fontsize=8)
         style_success_axes(ax)
         fig.tight_layout()
         path = out_dir / f"{env}.png"

@@ -68,7 +68,11 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
                           tag=f"-n{n}" if n != 3 else "")
         return jobs
     if name == "fig5":
-        return _grid(ABLATIONS, ("Drawer",), seeds)
+        # with the control beside plain rher: the only other "no FR" arm differs from MRHER
+        # in its random-action rate too
+        return _grid(ABLATIONS, ("Drawer",), seeds) + control(("Drawer",), seeds)
+    if name == "control":
+        return control(("FetchPush", "FetchPickAndPlace"), seeds)
     if name == "fr-reset":
         # our ablation of eq. 4.4 (docs/investigations): on FetchPush the 5 cm reset turns
         # almost every FR goal back into phi(s_k); no reset, and a 5 mm one, beside plain mrher
@@ -80,6 +84,12 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
     raise KeyError(name)
 
 
+def control(envs, seeds) -> list[Job]:
+    """`rher-eps0.05`: RHER at MRHER's random-action rate (5% instead of 20%), the "no FR" arm
+    at MRHER's exploration (our finding: MRHER's lead on PickAndPlace is this rate)."""
+    return _grid(("rher",), envs, seeds, (("random_eps", "0.05"),), tag="-eps0.05")
+
+
 # fr-reset sweep: label tag -> --fr-reset-threshold (negative: never reset)
 FR_RESET = {"noreset": "-1", "reset5mm": "0.005"}
-SPECS = ("smoke", "table1", "fig3", "fig4", "fig5", "fr-reset")
+SPECS = ("smoke", "table1", "control", "fig3", "fig4", "fig5", "fr-reset")

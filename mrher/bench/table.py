@@ -1,18 +1,25 @@
-"""Table 1: real env steps until the mean test success first reaches 0.9 and 0.95.
+"""Table 1: real env steps until the mean test success reaches 0.9 and 0.95.
 
 For each (label, env) under a results root, the seeds' curves are cut to their common length
-and averaged. Steps-to-threshold is read on the raw mean and on a smoothed mean (trailing
-moving average over `window` epochs: no look-ahead). The 95% confidence interval is a
-percentile bootstrap over seeds: resample the seeds with replacement, recompute the mean curve
-and its steps-to-threshold, 2,000 times. A resample that never reaches the threshold counts as
-"not reached" (the upper bound then reads "> last step").
+and averaged. Steps-to-threshold is read two ways on that mean: its first crossing, and the
+first crossing that holds (the mean stays at or above the threshold for `window` consecutive
+epochs; the step of the first of them).
+
+Intervals only where they mean something: with 5 or more seeds, a 95% percentile bootstrap
+over seeds (resample the seeds with replacement, recompute the mean curve and its steps, 2,000
+times; a resample that never reaches the threshold counts as "not reached" and the bound reads
+"> last step"). With fewer seeds the cell shows the range of the seeds' own crossings, marked
+as such: two or three numbers give no confidence interval.
+
+Every cell names its numerics (precision, denormal flushing); a cell whose seeds differ in
+them says so.
 """
 
 from __future__ import annotations
 
 import csv
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +39,29 @@ class Curves:
     success: np.ndarray  # (S, E) test success per seed
     seeds: list[str]
     sec_per_epoch: float  # mean wall seconds per epoch, for time estimates
+    numerics: list[str] = field(default_factory=list)  # per seed: "bf16/ftz", "fp32/ieee"
+
+    def numerics_label(self) -> str:
+        """The cell's numerics, or MIXED with which seeds have which."""
+        kinds = sorted(set(self.numerics))
+        if len(kinds) <= 1:
+            return kinds[0] if kinds else ""
+        by = {k: [s.removeprefix("seed") for s, n in zip(self.seeds, self.numerics,
+                                                            strict=True) if n == k]
+              for k in kinds}
+        return "MIXED " + "; ".join(f"{k} ({','.join(v)})" for k, v in by.items())
+
+
+def numerics_of(run_dir: Path) -> str:
+    """'precision/ftz' or 'precision/ieee' from a run's config.json (its legacy defaults for
+    fields it predates)."""
+    from mrher.config import Config
+
+    path = run_dir / "config.json"
+    if not path.exists():
+        return "?"
+    cfg = Config.from_dict(json.loads(path.read_text()))
+    return f"{cfg.precision}/{'ftz' if cfg.flush_denormals else 'ieee'}"
 
 
 def load(root: Path, complete_only: bool = True) -> list[Curves]:
@@ -48,29 +78,23 @@ def load(root: Path, complete_only: bool = True) -> list[Curves]:
         groups.setdefault((label, env), []).append(path)
     out = []
     for (label, env), paths in sorted(groups.items()):
-        runs, walls = [], []
+        runs, walls, numerics, names = [], [], [], []
         for p in paths:
             with open(p, newline="") as f:
                 rows = list(csv.DictReader(f))
             if rows:
                 runs.append(rows)
                 walls.append(float(rows[-1]["wall_s"]) / len(rows))
+                numerics.append(numerics_of(p.parent))
+                names.append(p.parent.name)
         if not runs:
             continue
         n = min(len(r) for r in runs)
         steps = np.array([float(r["env_steps"]) for r in runs[0][:n]])
         success = np.array([[float(r["test_success"]) for r in run[:n]] for run in runs])
-        out.append(Curves(label, env, steps, success, [p.parent.name for p in paths],
-                          float(np.mean(walls))))
+        out.append(Curves(label, env, steps, success, names,
+                          float(np.mean(walls)), numerics))
     return out
-
-
-def smooth(curve: np.ndarray, window: int) -> np.ndarray:
-    """Trailing moving average over `window` epochs along the last axis (no look-ahead)."""
-    c = np.cumsum(np.pad(curve, [(0, 0)] * (curve.ndim - 1) + [(1, 0)]), axis=-1)
-    idx = np.arange(1, curve.shape[-1] + 1)
-    lo = np.maximum(idx - window, 0)
-    return (c[..., idx] - c[..., lo]) / (idx - lo)
 
 
 def steps_to(steps: np.ndarray, mean: np.ndarray, threshold: float) -> float:
@@ -80,15 +104,38 @@ def steps_to(steps: np.ndarray, mean: np.ndarray, threshold: float) -> float:
     return np.where(first >= 0, steps[first], np.inf)
 
 
-def bootstrap_steps(c: Curves, threshold: float, window: int, n: int = 2000,
+def steps_to_holding(steps: np.ndarray, mean: np.ndarray, threshold: float,
+                     hold: int) -> float:
+    """First env step from which `mean` stays >= threshold for `hold` consecutive epochs
+    (the step of the first of them); inf if never. mean (..., E) -> (...)."""
+    hit = (mean >= threshold).astype(np.int64)
+    E = hit.shape[-1]
+    if hold <= 1:
+        return steps_to(steps, mean, threshold)
+    if E < hold:
+        return np.full(hit.shape[:-1], np.inf) if hit.ndim > 1 else np.inf
+    c = np.cumsum(np.pad(hit, [(0, 0)] * (hit.ndim - 1) + [(1, 0)]), axis=-1)
+    runs = c[..., hold:] - c[..., :-hold]  # epochs hit in the window starting at each epoch
+    full = runs == hold
+    first = np.where(full.any(-1), full.argmax(-1), -1)
+    return np.where(first >= 0, steps[first], np.inf)
+
+
+def crossing(steps: np.ndarray, curves: np.ndarray, threshold: float, hold: int) -> np.ndarray:
+    """First crossing (hold <= 1) or first crossing that holds `hold` epochs."""
+    return steps_to_holding(steps, curves, threshold, hold) if hold > 1 else \
+        steps_to(steps, curves, threshold)
+
+
+def bootstrap_steps(c: Curves, threshold: float, hold: int, n: int = 2000,
                     seed: int = 0) -> tuple[float, float, float]:
     """(point, low, high) of steps-to-threshold of the seed-mean curve, 95% percentile CI."""
     rng = np.random.default_rng(seed)
-    curve = c.success if window <= 1 else smooth(c.success, window)
-    point = float(steps_to(c.steps, curve.mean(0), threshold))
+    curve = c.success
+    point = float(crossing(c.steps, curve.mean(0), threshold, hold))
     S = curve.shape[0]
     idx = rng.integers(0, S, size=(n, S))
-    boot = steps_to(c.steps, curve[idx].mean(1), threshold)
+    boot = crossing(c.steps, curve[idx].mean(1), threshold, hold)
     # "not reached" sorts above every step: percentiles on ranks, mapped back to steps
     never = 2 * c.steps[-1]
     lo, hi = np.percentile(np.where(np.isfinite(boot), boot, never), [2.5, 97.5],
@@ -100,27 +147,39 @@ def fmt_k(x: float, last: float) -> str:
     return f"> {last / 1000:g}K" if not np.isfinite(x) else f"{x / 1000:g}K"
 
 
-def cell(c: Curves, threshold: float, window: int) -> str:
-    p, lo, hi = bootstrap_steps(c, threshold, window)
+CI_SEEDS = 5  # fewer seeds: the seeds' range, never a "CI"
+
+
+def cell(c: Curves, threshold: float, hold: int) -> str:
+    """Steps of the seed mean, with a 95% CI at >= 5 seeds or the seeds' own range below."""
     last = c.steps[-1]
-    if len(c.seeds) == 1 or not np.isfinite(p):
+    S = len(c.seeds)
+    if S >= CI_SEEDS:
+        p, lo, hi = bootstrap_steps(c, threshold, hold)
+        if not np.isfinite(p):
+            return fmt_k(p, last)
+        return f"{fmt_k(p, last)} [CI {fmt_k(lo, last)}, {fmt_k(hi, last)}]"
+    p = float(crossing(c.steps, c.success.mean(0), threshold, hold))
+    if S == 1:
         return fmt_k(p, last)
-    return f"{fmt_k(p, last)} [{fmt_k(lo, last)}, {fmt_k(hi, last)}]"
+    own = crossing(c.steps, c.success, threshold, hold)
+    return f"{fmt_k(p, last)} (seeds {fmt_k(own.min(), last)}-{fmt_k(own.max(), last)})"
 
 
 def markdown(curves: list[Curves], window: int = 3) -> str:
     lines = [
-        "| algo | env | seeds | epochs | to 0.9 (raw) | to 0.95 (raw) | "
-        f"to 0.9 (smoothed, {window} ep) | to 0.95 (smoothed, {window} ep) | paper, to 0.95 | "
-        "each seed, to 0.95 (raw) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| algo | env | seeds | epochs | numerics | to 0.9 (first) | to 0.95 (first) | "
+        f"to 0.9 (holds {window} ep) | to 0.95 (holds {window} ep) | paper, to 0.95 | "
+        "each seed, to 0.95 (first) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in curves:
         algo = c.label
         lines.append(
-            f"| {algo} | {c.env} | {len(c.seeds)} | {len(c.steps)} | {cell(c, 0.9, 1)} | "
-            f"{cell(c, 0.95, 1)} | {cell(c, 0.9, window)} | {cell(c, 0.95, window)} | "
-            f"{PAPER.get((algo, c.env), '')} | {per_seed(c, 0.95)} |")
+            f"| {algo} | {c.env} | {len(c.seeds)} | {len(c.steps)} | {c.numerics_label()} | "
+            f"{cell(c, 0.9, 1)} | {cell(c, 0.95, 1)} | {cell(c, 0.9, window)} | "
+            f"{cell(c, 0.95, window)} | {PAPER.get((algo, c.env), '')} | "
+            f"{per_seed(c, 0.95)} |")
     return "\n".join(lines)
 
 
@@ -152,3 +211,37 @@ def missing_cells(root: Path, jobs,
         out.append((f"{job.label} {job.env} seed {job.seed}: {left} of {epochs} epochs left, "
                     f"~{minutes:.0f} min on one core", minutes))
     return out
+
+
+# one-core seconds per epoch where no run was measured yet: from our FetchPush runs (her,
+# rher, mrher) and per-iteration timings (iher, mher), one job per core
+DEFAULT_SEC_PER_EPOCH = {"her": 27.0, "rher": 50.0, "mrher": 135.0, "iher": 55.0, "mher": 67.0}
+
+
+def report(root: Path, out: Path, window: int, table: str) -> str:
+    """TABLE1.md: the table, how to read it, and what is still missing per sweep."""
+    from mrher.bench import specs
+
+    left = {name: missing_cells(root, specs.spec(name), DEFAULT_SEC_PER_EPOCH)
+            for name in specs.SPECS if name != "smoke"}
+    totals = []
+    for name, runs in left.items():
+        hours = sum(m for _, m in runs) / 60
+        totals.append(f"| `{name}` | {len(runs)} | {hours:.1f} h | {hours / 2:.1f} h |")
+    text = [
+        "# Table 1: env steps to 0.9 / 0.95 mean test success", "",
+        f"Made by `mrher table {root} --out {out}` from the committed CSVs. Cells: the seed "
+        "mean's first crossing, and its first crossing that holds for "
+        f"{window} consecutive epochs. With {CI_SEEDS} or more seeds, [CI a, b] is a 95% "
+        "percentile bootstrap over seeds; with fewer, (seeds a-b) is the range of the seeds' "
+        "own crossings: a preliminary result, not a confidence interval. `numerics` is "
+        "precision/denormal mode (ftz: flushed); MIXED marks a cell whose seeds differ. The "
+        "paper's numbers are on the v1 tasks.", "",
+        table, "", "## What is still missing", "",
+        "Runs not yet complete per sweep, and their estimated time on this machine (one "
+        "run per core; Drawer/Insert/PickAndPlace estimated from FetchPush's cost per "
+        "epoch, which they roughly share):", "",
+        "| sweep | runs left | one core | 2 cores |", "|---|---|---|---|", *totals, "",
+        "### Cells of Table 1 still missing", "",
+        *([f"- {m}" for m, _ in left["table1"]] or ["- none"]), ""]
+    return "\n".join(text)
