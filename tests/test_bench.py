@@ -32,7 +32,9 @@ def test_cells_below_five_seeds_show_the_seeds_range_never_a_ci():
     steps = np.arange(1, 11) * 1000.0
     success = np.array([[float(e >= 3 + s) for e in range(10)] for s in range(5)])
     two = Curves("x", "Env", steps, success[:2], ["seed0", "seed1"], 1.0)
-    assert cell(two, 0.95, 1) == "5K (seeds 4K-5K)"
+    assert cell(two, 0.95, 1) == "5K (seeds 4K to 5K)"
+    same = Curves("x", "Env", steps, success[[0, 0]], ["seed0", "seed1"], 1.0)
+    assert cell(same, 0.95, 1) == "4K (every seed 4K)"
     five = Curves("x", "Env", steps, success, [f"seed{s}" for s in range(5)], 1.0)
     assert cell(five, 0.95, 1).startswith("8K [CI ")
     one = Curves("x", "Env", steps, success[:1], ["seed0"], 1.0)

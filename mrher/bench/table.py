@@ -163,7 +163,8 @@ def cell(c: Curves, threshold: float, hold: int) -> str:
     if S == 1:
         return fmt_k(p, last)
     own = crossing(c.steps, c.success, threshold, hold)
-    return f"{fmt_k(p, last)} (seeds {fmt_k(own.min(), last)}-{fmt_k(own.max(), last)})"
+    lo, hi = fmt_k(own.min(), last), fmt_k(own.max(), last)
+    return f"{fmt_k(p, last)} " + (f"(every seed {lo})" if lo == hi else f"(seeds {lo} to {hi})")
 
 
 def markdown(curves: list[Curves], window: int = 3) -> str:
@@ -233,7 +234,7 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
         f"Made by `mrher table {root} --out {out}` from the committed CSVs. Cells: the seed "
         "mean's first crossing, and its first crossing that holds for "
         f"{window} consecutive epochs. With {CI_SEEDS} or more seeds, [CI a, b] is a 95% "
-        "percentile bootstrap over seeds; with fewer, (seeds a-b) is the range of the seeds' "
+        "percentile bootstrap over seeds; with fewer, (seeds a to b) is the range of the seeds' "
         "own crossings: a preliminary result, not a confidence interval. `numerics` is "
         "precision/denormal mode (ftz: flushed); MIXED marks a cell whose seeds differ. The "
         "paper's numbers are on the v1 tasks.", "",
