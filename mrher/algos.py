@@ -31,11 +31,3 @@ ALGOS: dict[str, dict[str, Any]] = {
 # The component fields an algorithm sets, and their value where an entry does not name one.
 COMPONENTS: dict[str, Any] = dict(relabel="future", decompose=False, random_eps=0.3,
                                   gcsl_alpha=0.0, imagine_ratio=0.0, curiosity_scale=0.0)
-
-RELABELERS = ("none", "future", "mbr", "foresight")
-
-
-def uses_model(cfg) -> bool:
-    """Whether the run needs the dynamics ensemble."""
-    return (cfg.relabel in ("mbr", "foresight") or cfg.imagine_ratio > 0
-            or cfg.curiosity_scale > 0)

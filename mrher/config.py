@@ -129,10 +129,9 @@ class Config:
     bfloat16 (AMX), from copies of fp32 master weights; optimizers, targets, losses and
     normalizers stay fp32 (mrher/nets.py). Runs made before this field existed are fp32."""
     flush_denormals: bool = True
-    """Flush denormal floats to zero (CPU FTZ/DAZ). Adam's moments of rarely-active weights
-    decay into denormals (about 40 percent of them mid-run), on which the fused Adam step is
-    ~15x slower: one update costs 11 ms with them and 7 ms without. Runs made before this
-    field existed had it off (`LEGACY_DEFAULTS`)."""
+    """Flush denormal floats to zero (CPU FTZ/DAZ): Adam's moments of rarely-active weights
+    decay into denormals, on which the CPU is many times slower (results/benchmarks). Runs
+    made before this field existed had it off (`LEGACY_DEFAULTS`)."""
     # --- logging ---------------------------------------------------------------------------
     progress: bool = True
     """Show a progress bar."""
@@ -236,7 +235,7 @@ DOMAINS: dict[str, tuple] = {
     **{n: _NONNEG for n in ("action_l2", "noise_eps", "rollout_noise", "gcsl_alpha",
                             "curiosity_scale", "stage_threshold")},
     "fr_reset_threshold": ("float", -math.inf, math.inf, True, True),  # < 0: never reset
-    "relabel": ("none", "future", "mbr", "foresight"),
+    # relabel: the names in mrher.registry.RELABELERS
     "goal_encoding": ("slot", "onehot"),
     "precision": ("fp32", "bf16"),
 }
@@ -247,6 +246,10 @@ def validate(cfg: Config) -> None:
     for f in dataclasses.fields(Config):
         name, value = f.name, getattr(cfg, f.name)
         dom = DOMAINS.get(name)
+        if name == "relabel":
+            from mrher.registry import relabeler_names
+
+            dom = relabeler_names()
         if f.type.startswith("bool"):
             if not isinstance(value, bool):
                 raise ConfigError(f"{flag(name)} {value!r}: must be true or false")

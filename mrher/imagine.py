@@ -22,6 +22,7 @@ import numpy as np
 
 from mrher.buffer import Batch, EpisodeBuffer
 from mrher.dynamics import DynamicsEnsemble
+from mrher.registry import register_extra
 from mrher.relabel import PolicyFn, future_index
 from mrher.tasks import Decomposition
 
@@ -73,3 +74,28 @@ def mix(real: Batch, imagined: Batch) -> Batch:
                  cat([real.obs2, imagined.obs2]), cat([real.goal, imagined.goal]),
                  cat([real.goal2, imagined.goal2]), cat([real.reward, imagined.reward]),
                  cat([real.relabeled, imagined.relabeled]), stats)
+
+
+def _curiosity_bonus(run, batch: Batch, j: int) -> Batch:
+    bonus = np.minimum(curiosity(run.model, batch.obs, batch.actions, batch.obs2), 1.0)
+    batch.reward = batch.reward + run.cfg.curiosity_scale * bonus
+    batch.stats["curiosity"] = float(bonus.mean())
+    return batch
+
+
+def _imagination_rows(cfg) -> int:
+    return round(cfg.imagine_ratio * cfg.batch_size)
+
+
+def _imagined(run, batch: Batch, j: int) -> Batch:
+    cfg = run.cfg
+    ei, ti = run.buffer.sample_index(run.rng, _imagination_rows(cfg))
+    return mix(batch, imagine_batch(run.buffer, run.dec, j, run.agent.act, run.model,
+                                    cfg.imagine_steps, cfg.relabel_ratio, cfg.rollout_noise,
+                                    run.rng, ei, ti))
+
+
+register_extra("curiosity", lambda cfg: cfg.curiosity_scale > 0, _curiosity_bonus,
+               stats=("curiosity",))
+register_extra("imagination", lambda cfg: cfg.imagine_ratio > 0, _imagined,
+               reserve=_imagination_rows, stats=("imagined_pos_frac",))

@@ -3,7 +3,7 @@
 Two precisions (`Config.precision`):
 - fp32: every layer in float32. `Dense` and `FusedAdam` give bit-identical numbers to
   `nn.Linear` and `torch.optim.Adam(fused=True)` (tests/test_nets.py checks it).
-- bf16: the hidden layers multiply in bfloat16, which this CPU's AMX units run ~4x faster.
+- bf16: the hidden layers multiply in bfloat16, which CPUs with AMX run several times faster.
   The fp32 weights stay the master copy: Adam and Polyak averaging act on them, and the bf16
   copies are refreshed once per optimizer step (`MLP.sync`), not cast at every call. The
   output layer stays fp32, so Q values, actions and predicted deltas (what losses, targets
@@ -18,8 +18,8 @@ from torch import nn
 
 PRECISIONS = ("fp32", "bf16")
 LOW = torch.bfloat16
-# oneDNN builds a kernel for every new matrix shape (~0.5 ms, cached after). Rows of inference
-# calls whose count varies (FR's rollouts, the relabeled share of a batch) are padded to a
+# oneDNN builds a kernel for every new matrix shape (then caches it). Rows of inference calls
+# whose count varies (FR's rollouts, the relabeled share of a batch) are padded to a
 # multiple of this, so a run meets a few shapes, not hundreds.
 ROW_BUCKET = 32
 
@@ -158,8 +158,8 @@ class FusedAdam(torch.optim.Adam):
     """Adam whose step calls the fused CPU kernel directly, on the fp32 masters of `nets`.
 
     `torch.optim.Adam(fused=True).step` spends more time grouping tensors and checking
-    arguments (~0.35 ms) than in the kernel itself (~0.15 ms for a 3x256 net). Here the tensor
-    lists are built once; the state lives in the usual Adam state, so state_dict and
+    arguments than in the kernel itself for nets this small (docs/fast-path.md). Here the
+    tensor lists are built once; the state lives in the usual Adam state, so state_dict and
     checkpoints are unchanged. One parameter group, no weight decay, no amsgrad.
 
     For bf16 nets the step is followed by one refresh of their bf16 copies. The private

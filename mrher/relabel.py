@@ -17,6 +17,7 @@ from typing import Protocol
 import numpy as np
 
 from mrher.buffer import Batch, EpisodeBuffer
+from mrher.registry import register_relabeler
 from mrher.tasks import Decomposition
 
 # policy(obs (B, obs_dim), goal (B, goal_dim), subtask j, use_target) -> actions (B, act_dim)
@@ -194,3 +195,14 @@ def episode_goals(obs: np.ndarray, g: np.ndarray, dec: Decomposition, j: int, ra
     mask = rng.random(T) < ratio
     goals[mask] = sub.achieved(obs[future_index(t[mask], T, rng)])
     return goals
+
+
+register_relabeler("none", lambda cfg, dec, policy, model: None)
+register_relabeler("future", lambda cfg, dec, policy, model: Future(dec))
+register_relabeler(
+    "mbr", lambda cfg, dec, policy, model: ModelBased(dec, policy, model, cfg.mbr_steps,
+                                                      cfg.rollout_noise), uses_model=True)
+register_relabeler(
+    "foresight", lambda cfg, dec, policy, model: Foresight(
+        dec, policy, model, cfg.rollout_steps, cfg.rollout_noise, cfg.fr_next_subtask,
+        cfg.fr_reset_threshold), uses_model=True, stats=("fr_reset_frac",))

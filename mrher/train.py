@@ -16,8 +16,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from mrher import checkpoint, provenance
-from mrher.algos import uses_model
+from mrher import checkpoint, provenance, registry
 from mrher.buffer import EpisodeBuffer
 from mrher.config import RESUME_FREE_FIELDS, Config, ConfigError, Diverged
 from mrher.ddpg import DDPG
@@ -25,9 +24,8 @@ from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
 from mrher.episode import Episode, run_lockstep
 from mrher.explore import explore_action, test_actions
-from mrher.imagine import curiosity, imagine_batch, mix
 from mrher.logger import EpochLogger
-from mrher.relabel import Foresight, Future, ModelBased, episode_goals, sample_batch
+from mrher.relabel import episode_goals, sample_batch
 
 TEST_SEED_OFFSET = 10_000  # the test env draws its own goals, apart from training
 
@@ -57,7 +55,7 @@ class Run:
                                     self.act_dim)
         self.agent = DDPG(cfg, self.obs_dim, self.goal_dim, self.act_dim, M)
         self.model = None
-        if uses_model(cfg):
+        if registry.uses_model(cfg):
             self.model = DynamicsEnsemble(self.obs_dim, self.act_dim, cfg.model_ensemble,
                                           cfg.model_hidden, cfg.model_layers, cfg.model_lr,
                                           cfg.norm_eps, cfg.norm_clip, cfg.precision)
@@ -69,16 +67,9 @@ class Run:
         self.epoch, self.env_steps, self.wall_s = 0, 0, 0.0
 
     def _relabeler(self):
-        cfg = self.cfg
-        if cfg.relabel == "none":
-            return None
-        if cfg.relabel == "future":
-            return Future(self.dec)
-        policy, model = self.agent.act, self.model.predict
-        if cfg.relabel == "foresight":
-            return Foresight(self.dec, policy, model, cfg.rollout_steps, cfg.rollout_noise,
-                             cfg.fr_next_subtask, cfg.fr_reset_threshold)
-        return ModelBased(self.dec, policy, model, cfg.mbr_steps, cfg.rollout_noise)
+        model = self.model.predict if self.model is not None else None
+        return registry.relabeling(self.cfg.relabel).build(self.cfg, self.dec, self.agent.act,
+                                                           model)
 
     # --- checkpointing --------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -177,24 +168,17 @@ class Run:
     def update(self, log: dict[str, list[float]]) -> None:
         """N_batch iterations; each updates every subtask once (paper Algorithm 1)."""
         cfg = self.cfg
-        n_imag = round(cfg.imagine_ratio * cfg.batch_size)
+        extras = registry.extras(cfg)
+        real = cfg.batch_size - sum(e.reserve(cfg) for e in extras)
         for _ in range(cfg.updates_per_episode):
             for j in range(self.dec.n_subtasks):
-                ep, t = self.buffer.sample_index(self.rng, cfg.batch_size - n_imag)
+                ep, t = self.buffer.sample_index(self.rng, real)
                 if self.model is not None:
                     log["model_loss"] += self.train_models(ep, t, cfg.model_updates_per_batch)
                 batch = sample_batch(self.buffer, self.dec, j, self.relabeler,
                                      cfg.relabel_ratio, self.rng, ep, t)
-                if cfg.curiosity_scale > 0:
-                    bonus = np.minimum(curiosity(self.model, batch.obs, batch.actions,
-                                                 batch.obs2), 1.0)
-                    batch.reward = batch.reward + cfg.curiosity_scale * bonus
-                    batch.stats["curiosity"] = float(bonus.mean())
-                if n_imag > 0:
-                    ei, ti = self.buffer.sample_index(self.rng, n_imag)
-                    batch = mix(batch, imagine_batch(
-                        self.buffer, self.dec, j, self.agent.act, self.model, cfg.imagine_steps,
-                        cfg.relabel_ratio, cfg.rollout_noise, self.rng, ei, ti))
+                for extra in extras:
+                    batch = extra.apply(self, batch, j)
                 info = self.agent.update(batch, j)
                 suffix = "" if j == self.dec.n_subtasks - 1 else f"_{self.dec.subtasks[j].name}"
                 for k, v in (*info.items(), *batch.stats.items()):
@@ -230,16 +214,14 @@ class Run:
                      f"critic_loss_{sub.name}"]
         if self.dec.n_subtasks > 1:
             cols += [f"stage_frac_{i}" for i in range(self.dec.n_stages)]
-        if self.cfg.relabel != "none":
+        if self.relabeler is not None:
             cols.append("relabel_pos_frac")
         if self.model is not None:
             cols += ["model_loss", "model_err_1step", "model_err_nstep"]
-        if self.cfg.relabel == "foresight":
-            cols.append("fr_reset_frac")
-        if self.cfg.curiosity_scale > 0:
-            cols.append("curiosity")
-        if self.cfg.imagine_ratio > 0:
-            cols.append("imagined_pos_frac")
+        # what the components return (registry.py): one column each
+        cols += registry.relabeling(self.cfg.relabel).stats
+        for extra in registry.extras(self.cfg):
+            cols += extra.stats
         return cols
 
     def train(self) -> None:

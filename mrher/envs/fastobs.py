@@ -2,9 +2,9 @@
 
 `MujocoFetchEnv` reads the robot's joint positions and velocities with
 `mujoco_utils.robot_get_obs`, which looks up every joint by name (`mj_name2id`) and builds
-a small array per joint, at every step: about 0.6 ms of a 2 ms Fetch step. Here the joints'
-addresses are looked up once per model and the same values are gathered by one fancy index.
-The env keeps its own `_utils` module for everything else.
+a small array per joint, at every step: a large share of a Fetch step (docs/fast-path.md).
+Here the joints' addresses are looked up once per model and the same values are gathered by
+one fancy index. The env keeps its own `_utils` module for everything else.
 """
 
 from __future__ import annotations
