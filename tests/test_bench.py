@@ -190,3 +190,26 @@ def test_plot_draws_several_columns(tmp_path):
     assert out.stat().st_size > 0
     assert main(["plot", str(tmp_path / "s0"), "--column", "test_success,nope",
                  "--out", str(tmp_path / "q.png")]) == 2
+
+
+def test_probability_of_improvement_of_the_compared_pairs():
+    from mrher.bench.table import improvement
+
+    steps = np.arange(1, 11) * 1000.0
+    rng = np.random.default_rng(0)
+    low = rng.uniform(0.0, 0.3, (5, 10))
+    high = rng.uniform(0.7, 1.0, (5, 10))
+    seeds = [f"seed{s}" for s in range(5)]
+    curves = [Curves("mrher", "FetchPush", steps, high, seeds, 1.0, ["bf16/ftz"] * 5),
+              Curves("rher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5),
+              Curves("rher-eps0.05", "FetchPush", steps, high[:2], seeds[:2], 1.0,
+                     ["fp32/ftz"] * 2)]
+    rows = {tuple(r.split(" | ")[:3]): r for r in improvement(curves, reps=200).splitlines()}
+    assert "| 1.00 [1.00, 1.00] |  |" in rows[("| mrher", "rher", "FetchPush")]
+    marked = rows[("| mrher", "rher-eps0.05", "FetchPush")]
+    assert "preliminary: < 5 seeds" in marked and "numerics differ" in marked
+    assert "| 1.00 [1.00, 1.00] |" in rows[("| rher-eps0.05", "rher", "FetchPush")]
+    # the same curves on both sides: no improvement either way
+    same = [Curves("mrher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5),
+            Curves("rher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5)]
+    assert "| 0.50 [" in improvement(same, reps=200)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import json
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -214,15 +215,62 @@ def missing_cells(root: Path, jobs,
     return out
 
 
+# The pairs the README compares, as (X, Y): is X better than Y?
+COMPARED = (("mrher", "rher"), ("mrher", "rher-eps0.05"), ("rher-eps0.05", "rher"))
+COMPARED_ENVS = ("FetchPush", "FetchPickAndPlace")
+
+
+def auc(c: Curves, epochs: int) -> np.ndarray:
+    """Per seed: the area under the test-success curve over the first `epochs` epochs, as the
+    mean success over them (0..1). (S,)"""
+    return c.success[:, :epochs].mean(1)
+
+
+def improvement(curves: list[Curves], reps: int = 2000, seed: int = 0) -> str:
+    """Probability of improvement (rliable) of X over Y on the area under the success curve,
+    with its 95% stratified-bootstrap CI, for every compared pair whose cells exist; both cut
+    to their common epochs. Cells below 5 seeds or of mixed numerics are marked."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    by = {(c.label, c.env): c for c in curves}
+    lines = ["| X | Y | env | seeds X, Y | epochs | numerics X; Y | P(X > Y), 95% CI | note |",
+             "|---|---|---|---|---|---|---|---|"]
+    for env in COMPARED_ENVS:
+        for x, y in COMPARED:
+            cx, cy = by.get((x, env)), by.get((y, env))
+            if cx is None or cy is None:
+                continue
+            n = min(len(cx.steps), len(cy.steps))
+            pair = [auc(cx, n)[:, None], auc(cy, n)[:, None]]
+            with warnings.catch_warnings():  # arch's notice about its RandomState argument
+                warnings.simplefilter("ignore", FutureWarning)
+                point, ci = rly.get_interval_estimates(
+                    {"xy": pair}, metrics.probability_of_improvement, reps=reps,
+                    random_state=np.random.RandomState(seed))
+            lo, hi = np.ravel(ci["xy"])[:2]
+            notes = []
+            if min(len(cx.seeds), len(cy.seeds)) < CI_SEEDS:
+                notes.append("preliminary: < 5 seeds")
+            nx, ny = cx.numerics_label(), cy.numerics_label()
+            if nx != ny or nx.startswith("MIXED"):
+                notes.append("numerics differ")
+            lines.append(f"| {x} | {y} | {env} | {len(cx.seeds)}, {len(cy.seeds)} | {n} | "
+                         f"{nx}; {ny} | {float(np.ravel(point['xy'])[0]):.2f} [{float(lo):.2f}, "
+                         f"{float(hi):.2f}] | {'; '.join(notes)} |")
+    return "\n".join(lines) if len(lines) > 2 else ""
+
+
 # one-core seconds per epoch where no run was measured yet: from our FetchPush runs (her,
 # rher, mrher) and per-iteration timings (iher, mher), one job per core
 DEFAULT_SEC_PER_EPOCH = {"her": 27.0, "rher": 50.0, "mrher": 135.0, "iher": 55.0, "mher": 67.0}
 
 
 def report(root: Path, out: Path, window: int, table: str) -> str:
-    """TABLE1.md: the table, how to read it, and what is still missing per sweep."""
+    """TABLE1.md: the table, the compared pairs, how to read them, what is still missing."""
     from mrher.bench import specs
 
+    pairs = improvement(load(root))
     left = {name: missing_cells(root, specs.spec(name), DEFAULT_SEC_PER_EPOCH)
             for name in specs.SPECS if name != "smoke"}
     totals = []
@@ -238,7 +286,15 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
         "own crossings: a preliminary result, not a confidence interval. `numerics` is "
         "precision/denormal mode (ftz: flushed); MIXED marks a cell whose seeds differ. The "
         "paper's numbers are on the v1 tasks.", "",
-        table, "", "## What is still missing", "",
+        table, "", "## Probability of improvement", "",
+        "For each pair the README compares: the probability that a run of X has a larger area "
+        "under its test-success curve (mean success over the common epochs) than a run of Y, "
+        "P(X > Y) (rliable's `probability_of_improvement`, Mann-Whitney), with a 95% "
+        "stratified-bootstrap CI over runs (2,000 resamples). 0.5 is no difference. Pairs whose "
+        "cells have fewer than 5 seeds, or whose numerics differ, are marked: they do not "
+        "yet support a claim.", "",
+        pairs or "No compared pair has both cells yet.", "",
+        "## What is still missing", "",
         "Runs not yet complete per sweep, and their estimated time on this machine (one "
         "run per core; Drawer/Insert/PickAndPlace estimated from FetchPush's cost per "
         "epoch, which they roughly share):", "",
