@@ -21,3 +21,4 @@ def test_readme_python_api_example_runs(tmp_path, monkeypatch, capsys):
     assert len((run / "progress.csv").read_text().splitlines()) == 3  # header + 2 epochs
     assert (run / "config.json").exists() and (run / "checkpoint.pt").exists()
     assert capsys.readouterr().out.strip()
+    assert (tmp_path / "runs" / "mypush" / "progress.csv").exists()  # the registered task
