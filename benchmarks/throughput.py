@@ -34,6 +34,7 @@ import numpy as np
 import torch
 
 from mrher.config import resolve
+from mrher.nets import FusedAdam
 from mrher.relabel import sample_batch
 from mrher.train import Run
 
@@ -161,7 +162,25 @@ def bench_floor(tmp: Path, run: Run, reps: int, inner: int, precision: str) -> d
 
     adam_full = best_ms(lambda: adam_steps(run.agent), reps, inner)
     adam_small = best_ms(lambda: adam_steps(small.agent), reps, inner)
-    return {"fixed_ms": fixed, "adam_ms": adam_full, "adam_size_ms": adam_full - adam_small}
+    # torch's public fused Adam on the same critic and gradients, against ours (which calls
+    # the fused kernel directly): does the private call matter?
+    import copy
+
+    critic = copy.deepcopy(run.agent.critic)
+    for p, q in zip(critic.parameters(), run.agent.critic.parameters(), strict=True):
+        p.grad = q.grad.clone() if q.grad is not None else torch.zeros_like(p)
+    public = torch.optim.Adam(critic.parameters(), lr=1e-3, fused=True)
+    ours = FusedAdam(copy.deepcopy(critic), 1e-3)
+    for p, q in zip(ours.param_groups[0]["params"], critic.parameters(), strict=True):
+        p.grad = q.grad.clone()
+
+    def public_step():
+        public.step()
+        critic.net.sync()  # what our step does after the kernel, for a fair comparison
+
+    return {"fixed_ms": fixed, "adam_ms": adam_full, "adam_size_ms": adam_full - adam_small,
+            "critic_adam_public_ms": best_ms(public_step, reps, inner),
+            "critic_adam_ours_ms": best_ms(ours.step, reps, inner)}
 
 
 def denormal_fraction(agent) -> float:
@@ -350,6 +369,9 @@ def report(res: dict) -> str:
             "adam_ms"),
         row("the rest: elementwise passes (update - multiplies - fixed - Adam's size part)",
             "elementwise_ms"),
+        row("the critic's Adam step, torch.optim.Adam(fused=True)", "critic_adam_public_ms"),
+        row("the same step, FusedAdam (the fused kernel called directly)",
+            "critic_adam_ours_ms"),
         row("HER update iteration (sample + relabel + update)", "her_iteration_ms"),
         row("MRHER update iteration (+ 2 model updates + FR)", "mrher_iteration_ms"),
         row(f"**RHER FetchPush epoch** ({n} trajectories + updates + evaluation)",

@@ -213,3 +213,11 @@ def test_probability_of_improvement_of_the_compared_pairs():
     same = [Curves("mrher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5),
             Curves("rher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5)]
     assert "| 0.50 [" in improvement(same, reps=200)
+
+
+def test_a_sweep_reports_a_diverged_run_and_goes_on(tmp_path, monkeypatch):
+    codes = iter([3, 0])  # the first run diverges (exit 3), the second trains
+    monkeypatch.setattr(sweep.subprocess, "call", lambda *a, **k: next(codes))
+    jobs = specs.smoke((0,))[:2]
+    results = sweep.run_local(jobs, tmp_path, 1, lambda job, what: None)
+    assert [what.split(" ")[0] for _, what in results] == ["diverged", "trained"]
