@@ -111,6 +111,11 @@ class Config:
     """Eq. 4.4's goal-reset distance (m): 0 = the subtask's reward threshold, < 0 = no reset."""
     mbr_steps: int = 5
     """Horizon of MHER's model-based relabeling rollout from s_{t+1}."""
+    gcsl_norm: str = "mher"
+    """How the GCSL term is averaged: mher = over action dimensions and the whole batch, the
+    rows not relabeled masked to zero (MHER's code, the scale alpha = 3 was tuned for);
+    relabeled = summed over action dimensions, averaged over the relabeled rows (5x MHER's at
+    4 action dims and ratio 0.8; runs made before this field existed)."""
     gcsl_alpha: float | None = None
     """Weight of MHER's supervised actor term alpha*||a - pi(s, g')||^2 on relabeled samples;
     None takes the algorithm's (0 but for MHER)."""
@@ -183,7 +188,8 @@ class Config:
 
 # What a field added after runs were made meant for those runs (their config.json lacks it),
 # where that differs from its default for new runs: a resume continues with the same numerics.
-LEGACY_DEFAULTS: dict[str, Any] = {"flush_denormals": False, "precision": "fp32"}
+LEGACY_DEFAULTS: dict[str, Any] = {"flush_denormals": False, "precision": "fp32",
+                                   "gcsl_norm": "relabeled"}
 
 
 class ConfigError(ValueError):
@@ -238,6 +244,7 @@ DOMAINS: dict[str, tuple] = {
     # relabel: the names in mrher.registry.RELABELERS
     "goal_encoding": ("slot", "onehot"),
     "precision": ("fp32", "bf16"),
+    "gcsl_norm": ("mher", "relabeled"),
 }
 
 

@@ -150,7 +150,12 @@ class DDPG:
         if cfg.gcsl_alpha > 0 and batch.relabeled.any():
             # MHER's supervised term: imitate the real action for the relabeled goal
             m = torch.from_numpy(batch.relabeled)
-            actor_loss = actor_loss + cfg.gcsl_alpha * (pi[m] - a[m]).pow(2).sum(1).mean()
+            if cfg.gcsl_norm == "mher":
+                sq = (pi - a).pow(2).mean(1) * m
+                gcsl = sq.mean()
+            else:
+                gcsl = (pi[m] - a[m]).pow(2).sum(1).mean()
+            actor_loss = actor_loss + cfg.gcsl_alpha * gcsl
         self.actor_opt.zero_grad()
         # gradients for the actor only: autograd then skips the critic's weight gradients
         actor_loss.backward(inputs=self._actor_params)

@@ -34,7 +34,8 @@ def batch(rng, relabeled=None) -> Batch:
                  relabeled=np.zeros(B, bool) if relabeled is None else relabeled)
 
 
-def expected_losses(ag: DDPG, b: Batch, gcsl_alpha: float = 0.0) -> tuple[float, float]:
+def expected_losses(ag: DDPG, b: Batch, gcsl_alpha: float = 0.0,
+                    norm: str = "relabeled") -> tuple[float, float]:
     """Critic and actor losses written out from the paper's / baselines' formulas, on the
     networks as they are before the update (the learning rates are ~0, so the actor loss
     after the critic step is the same to 1e-6)."""
@@ -49,8 +50,10 @@ def expected_losses(ag: DDPG, b: Batch, gcsl_alpha: float = 0.0) -> tuple[float,
     pi = pi.numpy()
     actor = -qpi.mean() + cfg.action_l2 * (pi ** 2).mean()
     m = b.relabeled
-    if gcsl_alpha > 0 and m.any():
+    if gcsl_alpha > 0 and m.any() and norm == "relabeled":
         actor += gcsl_alpha * ((pi[m] - b.actions[m]) ** 2).sum(1).mean()
+    elif gcsl_alpha > 0 and m.any():  # MHER: mean over action dims and the whole batch
+        actor += gcsl_alpha * (((pi - b.actions) ** 2).mean(1) * m).mean()
     return float(((q - y) ** 2).mean()), float(actor)
 
 
@@ -90,16 +93,38 @@ def test_gcsl_term_counts_only_relabeled_rows():
     rng = np.random.default_rng(3)
     mask = np.arange(B) % 4 == 0
     b = batch(rng, relabeled=mask)
-    ag = agent(gcsl_alpha=3.0)
+    ag = agent(gcsl_alpha=3.0, gcsl_norm="relabeled")
     want = expected_losses(ag, b, gcsl_alpha=3.0)[1]
     assert ag.update(b, 0)["actor_loss"] == pytest.approx(want, rel=1e-5)
     # only relabeled rows' actions enter the actor loss (its other terms do not read actions)
     b2 = copy.deepcopy(b)
     b2.actions[~mask] = 0.0
-    assert agent(gcsl_alpha=3.0).update(b2, 0)["actor_loss"] == pytest.approx(want, rel=1e-5)
+    assert agent(gcsl_alpha=3.0, gcsl_norm="relabeled").update(b2, 0)["actor_loss"] == \
+        pytest.approx(want, rel=1e-5)
     b3 = copy.deepcopy(b)
     b3.actions[mask] = 0.0
-    assert agent(gcsl_alpha=3.0).update(b3, 0)["actor_loss"] != pytest.approx(want, rel=1e-3)
+    assert agent(gcsl_alpha=3.0, gcsl_norm="relabeled").update(b3, 0)["actor_loss"] != \
+        pytest.approx(want, rel=1e-3)
+
+
+def test_gcsl_at_mhers_scale_is_the_masked_mean_over_dims_and_batch():
+    """On a hand-made batch: pi - a is known, so the term is a number. MHER's normalisation
+    is 1/(act_dim * ratio) of the relabeled-rows one: 1/(2 * 0.25) here."""
+    rng = np.random.default_rng(4)
+    mask = np.arange(B) % 4 == 0  # a quarter relabeled
+    b = batch(rng, relabeled=mask)
+    terms = {}
+    for norm in ("mher", "relabeled"):
+        with_term = agent(gcsl_alpha=3.0, gcsl_norm=norm).update(b, 0)["actor_loss"]
+        without = agent(gcsl_alpha=0.0).update(b, 0)["actor_loss"]
+        terms[norm] = with_term - without
+    ag = agent()
+    with torch.no_grad():
+        pi = ag.actor(ag.encode(b.obs, b.goal, 0)).numpy()
+    sq = (pi - b.actions) ** 2
+    assert terms["mher"] == pytest.approx(3.0 * (sq.mean(1) * mask).sum() / B, rel=1e-4)
+    assert terms["relabeled"] == pytest.approx(3.0 * sq[mask].sum(1).mean(), rel=1e-4)
+    assert terms["relabeled"] / terms["mher"] == pytest.approx(ACT / mask.mean(), rel=1e-4)
 
 
 def test_polyak_averaging_moves_targets_by_one_minus_tau():
