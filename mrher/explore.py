@@ -15,12 +15,15 @@ from mrher.ddpg import DDPG
 from mrher.tasks import Decomposition
 
 
-def choose_subtask(dec: Decomposition, obs: np.ndarray, reach_prob: float,
-                   rng: np.random.Generator) -> int:
-    """SGES: index of the subtask whose policy acts at this training step."""
+def choose_subtask(dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray,
+                   reach_prob: float, rng: np.random.Generator) -> int:
+    """SGES: index of the subtask whose policy acts at this training step. In the reach stage
+    of an object, that object's reach policy with probability `reach_prob`, else the task's."""
     main = dec.n_subtasks - 1
-    if main > 0 and not dec.reached(obs) and rng.random() < reach_prob:
-        return 0
+    if main > 0:
+        guide = dec.guide(obs, desired_goal)
+        if guide is not None and rng.random() < reach_prob:
+            return guide
     return main
 
 
@@ -28,7 +31,7 @@ def explore_action(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goa
                    rng: np.random.Generator, noise_eps: float, random_eps: float,
                    reach_prob: float) -> tuple[np.ndarray, int]:
     """A training action (act_dim,) for one observation, and the subtask that chose it."""
-    j = choose_subtask(dec, obs, reach_prob, rng)
+    j = choose_subtask(dec, obs, desired_goal, reach_prob, rng)
     goal = dec.subtasks[j].goal(obs, desired_goal)
     a = agent.act(obs[None], goal[None], j)[0]
     a = np.clip(a + noise_eps * rng.standard_normal(a.shape), -1.0, 1.0)

@@ -78,7 +78,8 @@ def virtual_goals(start: np.ndarray, goal: np.ndarray, j: int, pick: np.ndarray,
     return out
 
 
-def reset_goals(goals: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+def reset_goals(goals: np.ndarray, threshold: float,
+                block: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """The goal-reset rule of eq. 4.3/4.4 on virtual achieved goals (n+1, B, goal_dim).
 
     A predicted goal phi(s'_{k+l+1}) within `threshold` of its predecessor phi(s'_{k+l}) is
@@ -86,14 +87,19 @@ def reset_goals(goals: np.ndarray, threshold: float) -> tuple[np.ndarray, np.nda
     Distances are between the model's predictions, before any reset; entries left NaN (past
     a row's chosen state, never rolled out) are never reset. We compare the L2
     distance with the reward threshold (the paper writes ||.||^2; against a 0.05 m threshold
-    that would reset every step, which is FR with no foresight at all).
-    Returns the reset goals and the (n, B) reset mask.
+    that would reset every step, which is FR with no foresight at all). A goal of several
+    objects (goal_dim a multiple of `block`, more than one block) is reset block by block:
+    an object that did not move is reset, one that moved keeps its prediction.
+    Returns the reset goals and the reset mask, (n, B) or, with several blocks, (n, B, blocks).
     """
-    dist = np.linalg.norm(goals[1:] - goals[:-1], axis=-1)  # (n, B)
+    n1, B, D = goals.shape
+    blocks = D // block if D % block == 0 and D > block else 1
+    g = goals.reshape(n1, B, blocks, D // blocks)
+    dist = np.linalg.norm(g[1:] - g[:-1], axis=-1)  # (n, B, blocks)
     reset = dist < threshold
-    out = goals.copy()
-    out[1:][reset] = np.broadcast_to(goals[0], goals[1:].shape)[reset]
-    return out, reset
+    out = g.copy()
+    out[1:][reset] = np.broadcast_to(g[0], g[1:].shape)[reset]
+    return out.reshape(goals.shape), (reset[..., 0] if blocks == 1 else reset)
 
 
 @dataclass

@@ -51,19 +51,18 @@ class Decomposition:
     """Ordered subtasks (the last one is the task itself) and the stage check of eq. 4.2.
 
     `gripper` and `objects` are observation slices; with no objects the task is not decomposed
-    (one subtask, one stage). The stage check is written for one object, like every task of
-    the paper; a task with N objects needs to know which objects are already placed, which
-    distances alone cannot tell.
+    (one subtask, one stage). With N objects there are 2N stages and 2N subtasks, in the same
+    order (reach object 1, manipulate object 1, ..., manipulate object N = the task), so the
+    stage index is the index of the subtask that works on it. Which object is worked on needs
+    the desired goal: object i counts as placed within `place_threshold` of its block of the
+    goal, and the stage is the first object not yet placed.
     """
 
     subtasks: tuple[Subtask, ...]
     gripper: slice | None = None
     objects: tuple[slice, ...] = ()
     stage_threshold: float = 0.03
-
-    def __post_init__(self) -> None:
-        if len(self.objects) > 1:
-            raise ValueError(f"stage check supports one object, got {len(self.objects)}")
+    place_threshold: float = 0.05
 
     @property
     def n_subtasks(self) -> int:
@@ -73,20 +72,43 @@ class Decomposition:
     def n_stages(self) -> int:
         return max(1, 2 * len(self.objects))
 
-    def stage(self, obs: np.ndarray) -> np.ndarray:
-        """Stage index per observation (eq. 4.2), 0-based: 0 while the gripper is d or farther
-        from the object (reach it), 1 once it is within d (manipulate it).
-        obs: (..., obs_dim) -> (...,) int64.
+    def stage(self, obs: np.ndarray, desired_goal: np.ndarray | None = None) -> np.ndarray:
+        """Stage index per observation (eq. 4.2), 0-based. obs (..., obs_dim) -> (...) int64.
+
+        One object: 0 while the gripper is d or farther from it (reach it), 1 once within d
+        (manipulate it); the desired goal is not needed (RHER's one-object check).
+        N objects: 2k while the gripper is d or farther from object k, the first object not
+        within `place_threshold` of its goal, 2k+1 once within d; 2N-1 once all are placed.
         """
         obs = np.asarray(obs)
         if not self.objects:
             return np.zeros(obs.shape[:-1], dtype=np.int64)
-        dist = np.linalg.norm(obs[..., self.gripper] - obs[..., self.objects[0]], axis=-1)
-        return (dist < self.stage_threshold).astype(np.int64)
+        grip = obs[..., self.gripper]
+        if len(self.objects) == 1:
+            dist = np.linalg.norm(grip - obs[..., self.objects[0]], axis=-1)
+            return (dist < self.stage_threshold).astype(np.int64)
+        if desired_goal is None:
+            raise ValueError("the stage of a task with several objects needs the desired goal")
+        pos = np.stack([obs[..., o] for o in self.objects], axis=-2)  # (..., N, 3)
+        goal = np.asarray(desired_goal).reshape(pos.shape)
+        placed = np.linalg.norm(pos - goal, axis=-1) <= self.place_threshold  # (..., N)
+        done = placed.all(-1)
+        k = np.where(done, len(self.objects) - 1, np.argmin(placed, axis=-1))
+        current = np.take_along_axis(pos, k[..., None, None], axis=-2)[..., 0, :]
+        near = np.linalg.norm(grip - current, axis=-1) < self.stage_threshold
+        return np.where(done, 2 * len(self.objects) - 1, 2 * k + near).astype(np.int64)
 
-    def reached(self, obs: np.ndarray) -> np.ndarray:
-        """True where the gripper has reached the object: the SGES switch."""
-        return self.stage(obs) % 2 == 1
+    def reached(self, obs: np.ndarray, desired_goal: np.ndarray | None = None) -> np.ndarray:
+        """True where the gripper has reached the object being worked on: the SGES switch."""
+        return self.stage(obs, desired_goal) % 2 == 1
+
+    def guide(self, obs: np.ndarray, desired_goal: np.ndarray) -> int | None:
+        """SGES: the reach subtask whose policy may guide at this (single) observation, or
+        None once the object worked on is reached (or there is nothing to reach)."""
+        if not self.objects:
+            return None
+        st = int(self.stage(obs, desired_goal))
+        return st if st % 2 == 0 else None
 
 
 def main_task(achieved: slice, reward: RewardFn, threshold: float) -> Subtask:
@@ -125,3 +147,64 @@ def object_decomposition(
     )
     return Decomposition(subtasks=(reach, main_task(ag, task_reward, task_threshold)),
                          gripper=gripper, objects=(obj,), stage_threshold=stage_threshold)
+
+
+def blocks_reward(threshold: float, n: int) -> RewardFn:
+    """The sparse reward of n objects (goal blocks of 3): 0 when every block is within
+    `threshold` of its goal, else -1. Vectorised; equal to `is_success` of a multi-object
+    task."""
+
+    def reward(achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        a = np.asarray(achieved).reshape(*np.shape(achieved)[:-1], n, 3)
+        g = np.asarray(goal).reshape(*np.shape(goal)[:-1], n, 3)
+        ok = (np.linalg.norm(a - g, axis=-1) <= threshold).all(-1)
+        return -(~ok).astype(np.float32)
+
+    return reward
+
+
+def objects_decomposition(gripper: slice, objects: tuple[slice, ...], threshold: float,
+                          stage_threshold: float = 0.03) -> Decomposition:
+    """N objects moved one after another: 2N subtasks of increasing complexity (RHER's
+    multi-object tasks). Every subtask's achieved and desired goals have the task's shape,
+    one 3-D block per object, and its reward asks every block to hold:
+
+    - reach object i: phi puts the gripper in object i's block and the objects' positions in
+      the others; the goal holds object i's position at t in its block, the desired goals of
+      the objects before it and the positions at t of the objects after it. The gripper must
+      reach object i while the placed objects stay placed and the others stay where they are.
+    - manipulate object i: phi is every object's position; the goal holds the desired goals
+      of objects 1..i and the positions at t of the objects after it. The last one is the task.
+    """
+    n = len(objects)
+    reward = blocks_reward(threshold, n)
+
+    def positions(obs: np.ndarray) -> np.ndarray:
+        return np.concatenate([obs[..., o] for o in objects], axis=-1)
+
+    def reach(i: int) -> Subtask:
+        def achieved(obs):
+            blocks = [obs[..., gripper] if k == i else obs[..., o] for k, o in enumerate(objects)]
+            return np.concatenate(blocks, axis=-1)
+
+        def goal(obs, g):
+            g = np.asarray(g)
+            blocks = [g[..., 3 * k: 3 * k + 3] if k < i else obs[..., o]
+                      for k, o in enumerate(objects)]
+            return np.concatenate(blocks, axis=-1)
+
+        return Subtask(f"reach{i + 1}", achieved, goal, reward, threshold)
+
+    def manipulate(i: int) -> Subtask:
+        def goal(obs, g):
+            g = np.asarray(g)
+            blocks = [g[..., 3 * k: 3 * k + 3] if k <= i else obs[..., o]
+                      for k, o in enumerate(objects)]
+            return np.concatenate(blocks, axis=-1)
+
+        return Subtask("task" if i == n - 1 else f"place{i + 1}", positions, goal, reward,
+                       threshold)
+
+    subtasks = tuple(s for i in range(n) for s in (reach(i), manipulate(i)))
+    return Decomposition(subtasks=subtasks, gripper=gripper, objects=tuple(objects),
+                         stage_threshold=stage_threshold, place_threshold=threshold)

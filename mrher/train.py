@@ -142,7 +142,7 @@ class Run:
         info: dict = {}
         for t in range(self.T):
             obs[t], g[t] = od["observation"], od["desired_goal"]
-            stages[dec.stage(obs[t])] += 1
+            stages[dec.stage(obs[t], g[t])] += 1
             acts[t], _ = explore_action(self.agent, dec, obs[t], g[t], self.rng, cfg.noise_eps,
                                         cfg.random_eps, cfg.sges_reach_prob)
             od, _, _, _, info = self.env.step(acts[t])

@@ -22,13 +22,16 @@ def test_stage_check_eq_4_2(hand_dec):
     assert not hand_dec.reached(far) and hand_dec.reached(near)
 
 
+GOAL = np.array([1.3, 0.8, 0.42], np.float32)
+
+
 def test_sges_reach_policy_only_before_reaching(hand_dec):
     rng = np.random.default_rng(0)
     far = obs_with([1.0, 0.7, 0.4], [1.2, 0.7, 0.4])
     near = obs_with([1.0, 0.7, 0.4], [1.01, 0.7, 0.4])
     n = 20_000
-    far_picks = np.array([choose_subtask(hand_dec, far, 0.5, rng) for _ in range(n)])
-    near_picks = np.array([choose_subtask(hand_dec, near, 0.5, rng) for _ in range(n)])
+    far_picks = np.array([choose_subtask(hand_dec, far, GOAL, 0.5, rng) for _ in range(n)])
+    near_picks = np.array([choose_subtask(hand_dec, near, GOAL, 0.5, rng) for _ in range(n)])
     # the reach policy (0) acts half the time before reaching (4 sigma = 0.014) ...
     assert abs((far_picks == 0).mean() - 0.5) < 0.014
     # ... and never once reached
