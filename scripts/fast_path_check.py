@@ -68,18 +68,21 @@ def main() -> None:
                         label=f"fp32, {len(ref_dirs)} seeds: range")
         ax.plot(steps / 1000, ref.mean(0), color="0.4", label="fp32: mean")
         if fast_dirs:
-            fsteps, fast, _ = curves(fast_dirs)
-            fast_late = late_mean(fast)
-            done = not np.isnan(fast_late).any()
-            verdict = ("yes" if fast_late.mean() >= bar else "no") if done else "in flight"
-            mean = f"{fast_late.mean():.3f}" if done else "-"
+            # each run on its own: a run in flight must not cut the finished ones short
+            per_run = [curves([d]) for d in fast_dirs]
+            lates = np.array([late_mean(succ)[0] for _, succ, _ in per_run])
+            done = ~np.isnan(lates)
+            mean = f"{lates[done].mean():.3f}" if done.any() else "-"
+            verdict = ("yes" if lates[done].mean() >= bar else "no") if done.any() else "-"
+            if not done.all():
+                verdict += f" ({done.sum()} of {len(done)} seeds complete)"
             lines.append(
                 f"| {algo} | fast path | {', '.join(sorted({numerics_of(d) for d in fast_dirs}))}"
-                f" | {len(fast_dirs)} | {fast.shape[1]} | {mean} ("
-                + ", ".join("-" if np.isnan(v) else f"{v:.2f}" for v in fast_late)
+                f" | {len(fast_dirs)} | " + "/".join(str(succ.shape[1]) for _, succ, _ in per_run)
+                + f" | {mean} (" + ", ".join("-" if np.isnan(v) else f"{v:.2f}" for v in lates)
                 + f") | {bar:.3f} | {verdict} |")
-            for d, row in zip(fast_dirs, fast, strict=True):
-                ax.plot(fsteps / 1000, row, lw=1, label=f"bf16 {d.name}")
+            for d, (fsteps, succ, _) in zip(fast_dirs, per_run, strict=True):
+                ax.plot(fsteps / 1000, succ[0], lw=1, label=f"bf16 {d.name}")
         ax.set_title(f"{algo} FetchPush: fast path (bf16) over the fp32 set", fontsize=9)
         ax.set_xlabel("env steps (K)")
         ax.grid(alpha=0.3)
