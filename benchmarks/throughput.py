@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from mrher.config import resolve
-from mrher.nets import FusedAdam
+from mrher.nets import PRECISIONS, FusedAdam
 from mrher.relabel import sample_batch
 from mrher.train import Run
 
@@ -75,9 +75,6 @@ def update_matmuls(inp: int, act: int, layers: int = 3) -> list[tuple[int, int, 
     return (fwd(a_dims) + fwd(c_dims)
             + fwd(c_dims) + dW(c_dims) + dX(c_dims, False)
             + fwd(a_dims) + fwd(c_dims) + dX(c_dims, True) + dW(a_dims) + dX(a_dims, False))
-
-
-PRECISIONS = ("fp32", "bf16")
 
 
 def tiny_run(algo: str, out: Path, precision: str = "bf16", **over) -> Run:

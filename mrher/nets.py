@@ -16,7 +16,9 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-PRECISIONS = ("fp32", "bf16")
+from mrher.config import DOMAINS
+
+PRECISIONS = DOMAINS["precision"]
 LOW = torch.bfloat16
 # oneDNN builds a kernel for every new matrix shape (then caches it). Rows of inference calls
 # whose count varies (FR's rollouts, the relabeled share of a batch) are padded to a

@@ -180,7 +180,7 @@ class Run:
                 for extra in extras:
                     batch = extra.apply(self, batch, j)
                 info = self.agent.update(batch, j)
-                suffix = "" if j == self.dec.n_subtasks - 1 else f"_{self.dec.subtasks[j].name}"
+                suffix = self._suffix(j)
                 for k, v in (*info.items(), *batch.stats.items()):
                     log[k + suffix].append(v)
         self.agent.update_targets()
@@ -252,10 +252,15 @@ class Run:
             bar.close()
             logger.close()
 
+    def _suffix(self, j: int) -> str:
+        """What subtask j's logged quantities are suffixed with (none for the task)."""
+        return "" if j == self.dec.n_subtasks - 1 else f"_{self.dec.subtasks[j].name}"
+
     def check_finite(self, row: dict[str, float]) -> None:
         """Raise Diverged naming the epoch and the first non-finite quantity."""
+        guarded = {k + self._suffix(j) for k in GUARDED for j in range(self.dec.n_subtasks)}
         for k, v in row.items():
-            if k.split("_reach")[0] in GUARDED and not np.isfinite(v):
+            if k in guarded and not np.isfinite(v):
                 raise Diverged(f"run diverged at epoch {self.epoch}: {k} is {v}; the last "
                                f"checkpoint (epoch {self.epoch - 1}) is kept")
         nets = {"actor": self.agent.actor, "critic": self.agent.critic}
