@@ -112,8 +112,10 @@ def test_specs_name_every_paper_cell():
         specs.Path("r"))
     screen = specs.spec("iher-screen")
     assert {str(j.run_dir(specs.Path("r"))) for j in screen} == {
-        f"r/investigations/iher/{lab}/FetchPush/seed{s}" for lab in ("heldout", "scale1")
-        for s in (0, 1)}
+        f"r/investigations/iher/{lab}/FetchPush/seed{s}"
+        for lab in ("heldout", "scale1", "scale1-share0.5") for s in (0, 1)}
+    share = next(j for j in screen if j.label.endswith("share0.5")).argv(specs.Path("r"))
+    assert share[share.index("--imagine-ratio") + 1] == "0.5"
 
 
 def test_smoke_sweep_local_then_table_and_plot(tmp_path, capsys):

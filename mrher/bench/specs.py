@@ -90,11 +90,14 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
                 + _grid(("her",), ("Stack2",), one, (("epochs", "50"),)))
     if name == "iher-screen":
         # IHER's curiosity with the error measured before the models' update: at the default
-        # scale, and at 1.0 (docs/investigations/README.md, "IHER")
-        base = "investigations/iher/"
-        return ([Job(base + "heldout", "iher", "FetchPush", s) for s in seeds[:2]]
-                + [Job(base + "scale1", "iher", "FetchPush", s, (("curiosity_scale", "1.0"),))
-                   for s in seeds[:2]])
+        # scale, at 1.0, and at 1.0 with half of each batch imagined instead of a quarter
+        # (docs/investigations/README.md, "IHER")
+        base, two = "investigations/iher/", seeds[:2]
+        scale1 = (("curiosity_scale", "1.0"),)
+        return ([Job(base + "heldout", "iher", "FetchPush", s) for s in two]
+                + [Job(base + "scale1", "iher", "FetchPush", s, scale1) for s in two]
+                + [Job(base + "scale1-share0.5", "iher", "FetchPush", s,
+                       scale1 + (("imagine_ratio", "0.5"),)) for s in two])
     raise KeyError(name)
 
 
