@@ -15,9 +15,10 @@ ALGOS: dict[str, dict[str, Any]] = {
     "her": dict(relabel="future", decompose=False, random_eps=0.3),
     # DDPG + MBR from s_{t+1} (horizon 5, target policy) + GCSL term (alpha 3)
     "mher": dict(relabel="mbr", decompose=False, random_eps=0.3, gcsl_alpha=3.0),
-    # DDPG + HER + imaginary model transitions (25% of each batch) + curiosity bonus
-    "iher": dict(relabel="future", decompose=False, random_eps=0.3, imagine_ratio=0.25,
-                 curiosity_scale=0.05),
+    # DDPG + HER + imaginary model transitions (half of each batch) + curiosity bonus; the
+    # two numbers are our screen's (docs/investigations/README.md, "IHER")
+    "iher": dict(relabel="future", decompose=False, random_eps=0.3, imagine_ratio=0.5,
+                 curiosity_scale=1.0),
     # DDPG + DR-SGES + per-subtask HER
     "rher": dict(relabel="future", decompose=True, random_eps=0.2),
     # DDPG + DR-SGES + Foresight Relabeling with learned dynamics models

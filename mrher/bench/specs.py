@@ -89,15 +89,16 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
                 + _grid(("her",), ("Push2",), one)
                 + _grid(("her",), ("Stack2",), one, (("epochs", "50"),)))
     if name == "iher-screen":
-        # IHER's curiosity with the error measured before the models' update: at the default
-        # scale, at 1.0, and at 1.0 with half of each batch imagined instead of a quarter
-        # (docs/investigations/README.md, "IHER")
+        # IHER's curiosity with the error measured before the models' update: at scale 0.05
+        # with a quarter of each batch imagined (the reading before the screen), at 1.0, and
+        # at 1.0 with half imagined, the reading it chose (docs/investigations/README.md, "IHER")
         base, two = "investigations/iher/", seeds[:2]
-        scale1 = (("curiosity_scale", "1.0"),)
-        return ([Job(base + "heldout", "iher", "FetchPush", s) for s in two]
-                + [Job(base + "scale1", "iher", "FetchPush", s, scale1) for s in two]
-                + [Job(base + "scale1-share0.5", "iher", "FetchPush", s,
-                       scale1 + (("imagine_ratio", "0.5"),)) for s in two])
+        quarter = (("imagine_ratio", "0.25"),)
+        screened = {"heldout": (("curiosity_scale", "0.05"),) + quarter,
+                    "scale1": (("curiosity_scale", "1.0"),) + quarter,
+                    "scale1-share0.5": (("curiosity_scale", "1.0"), ("imagine_ratio", "0.5"))}
+        return [Job(base + lab, "iher", "FetchPush", s, o) for lab, o in screened.items()
+                for s in two]
     raise KeyError(name)
 
 
