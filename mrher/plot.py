@@ -67,7 +67,18 @@ def plot_runs(run_dirs: list[Path], out: Path,
             ax.plot([s / 1000 for s in steps], values, color=colours[group], label=label,
                     alpha=0.7 if many else 1.0, lw=1.2)
         style_success_axes(ax, column)
-    fig.tight_layout()
+    # one legend under the panels: a label naming the fields on which runs differ is longer
+    # than a panel is wide
+    entries: dict[str, object] = {}
+    for ax in axes[0]:
+        for handle, text in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(text, handle)
+        ax.get_legend().remove()
+    legend_h = 0.2 * len(entries) + 0.2
+    fig.set_figheight(4 + legend_h)
+    fig.legend(list(entries.values()), list(entries), loc="lower center", fontsize=7,
+               frameon=False)
+    fig.tight_layout(rect=(0, legend_h / (4 + legend_h), 1, 1))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
     plt.close(fig)
