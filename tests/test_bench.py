@@ -90,7 +90,12 @@ def test_specs_name_every_paper_cell():
     t1 = specs.spec("table1")
     assert {(j.algo, j.env) for j in t1} == {(a, e) for a in ("her", "iher", "rher", "mrher")
                                              for e in ("FetchPush", "FetchPickAndPlace")}
-    assert {j.seed for j in t1} == {0, 1, 2, 3, 4}
+    seeds = {}
+    for j in t1:
+        seeds.setdefault((j.algo, j.env), set()).add(j.seed)
+    five = {("rher", e) for e in ("FetchPush", "FetchPickAndPlace")} | {
+        ("mrher", e) for e in ("FetchPush", "FetchPickAndPlace")} | {("iher", "FetchPush")}
+    assert all(s == ({0, 1, 2, 3, 4} if cell in five else {0, 1}) for cell, s in seeds.items())
     fig4 = {j.label for j in specs.spec("fig4")}
     assert fig4 == {"mrher-n1", "mrher", "mrher-n5", "mrher-n7"}
     assert {j.label for j in specs.spec("fig5")} == {"mrher", "rher", "ddpg-fr", "rher-mbr",
@@ -103,7 +108,13 @@ def test_specs_name_every_paper_cell():
     assert {(j.label, dict(j.overrides)["fr_reset_threshold"]) for j in fr} == {
         ("mrher-noreset", "-1"), ("mrher-reset5mm", "0.005")}
     assert "--fr-reset-threshold" in fr[0].argv(specs.Path("r"))
-    assert len({j.run_dir(specs.Path("r")) for j in specs.spec("fig3")}) == 5 * 4 * 5
+    fig3 = {(j.algo, j.env, j.seed) for j in specs.spec("fig3")}
+    assert {(a, e) for a, e, _ in fig3} == {(a, e) for a in specs.FIG3_ALGOS for e in (
+        "FetchPush", "FetchPickAndPlace", "Drawer", "Insert")}
+    assert {(a, e, s) for a, e, s in fig3 if a == "mrher" and e == "FetchPickAndPlace"} == {
+        ("mrher", "FetchPickAndPlace", s) for s in range(5)}
+    assert {s for a, e, s in fig3 if (a, e) == ("mher", "Drawer")} == {0, 1}
+    assert len(fig3) == len(specs.spec("fig3")) == 55
     multi = specs.spec("multi")  # the multi-object issue's runs
     assert sorted((j.label, j.env, j.seed) for j in multi) == sorted(
         [(a, e, s) for a in ("rher", "mrher") for e in ("Push2", "Stack2") for s in (0, 1)]
@@ -140,7 +151,7 @@ def test_smoke_sweep_local_then_table_and_plot(tmp_path, capsys):
     text = report.read_text()
     for algo in ("her", "rher", "mrher"):
         assert f"| {algo} | FetchPush | 2 |" in text
-    assert "Cells of Table 1 still missing" in text and "iher FetchPickAndPlace seed 4" in text
+    assert "Cells of Table 1 still missing" in text and "mrher FetchPickAndPlace seed 4" in text
     assert "| `fig5` | 25 |" in text  # no fig5 run exists yet: all 5 x 5 left
     assert main(["plot", str(root), "--out", str(tmp_path / "figs")]) == 0
     assert (tmp_path / "figs" / "FetchPush.png").read_bytes()[:4] == b"\x89PNG"

@@ -12,7 +12,6 @@ from pathlib import Path
 
 SEEDS = (0, 1, 2, 3, 4)
 FIG3_ALGOS = ("her", "mher", "iher", "rher", "mrher")
-TABLE1_ALGOS = ("her", "iher", "rher", "mrher")
 ABLATIONS = ("mrher", "rher", "ddpg-fr", "rher-mbr")
 
 
@@ -57,9 +56,16 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
     if name == "smoke":
         return smoke(seeds[:2])
     if name == "table1":
-        return _grid(TABLE1_ALGOS, ("FetchPush", "FetchPickAndPlace"), seeds)
+        # 5 seeds where Table 1 compares (the relay pair, and IHER on FetchPush, the baseline
+        # the paper puts nearest); 2 for the baselines whose flat curve is the expected result
+        both, two = ("FetchPush", "FetchPickAndPlace"), seeds[:2]
+        return (_grid(("rher", "mrher"), both, seeds) + _grid(("iher",), ("FetchPush",), seeds)
+                + _grid(("her",), both, two) + _grid(("iher",), ("FetchPickAndPlace",), two))
     if name == "fig3":
-        return _grid(FIG3_ALGOS, envs4, seeds)
+        # at least 2 seeds per curve, and Table 1's 5 where the cell is one of its
+        jobs = {j.run_dir(Path(".")): j for j in _grid(FIG3_ALGOS, envs4, seeds[:2])}
+        jobs.update({j.run_dir(Path(".")): j for j in spec("table1", seeds)})
+        return list(jobs.values())
     if name == "fig4":
         jobs = []
         for n in (1, 3, 5, 7):  # n = 3 is the default: those runs are plain `mrher`
