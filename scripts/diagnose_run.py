@@ -16,6 +16,8 @@
   at all. Also the share of FR goals that differ from phi(s_k), the rollout's real start,
   and the positive-reward share of FR's goals against HER future's on the same transitions.
   For every subtask: on the reach subtask phi is the gripper, which moves centimetres a step.
+- Training episodes (decomposed runs), from the replay buffer: how often each object ends
+  off the table, and how often the gripper reached it (the stage check's distance).
 
     python scripts/diagnose_run.py results/rher/FetchPush/seed0 [...] [--episodes 30]
 """
@@ -81,6 +83,23 @@ def guide_policy(run: Run, n: int) -> str:
             f"{np.mean(moved > 0.3):.0%})")
 
 
+def training_episodes(run: Run, last: int = 500) -> str:
+    """What the replay buffer's training episodes did to each object: the share that ended with
+    it more than 5 cm below where it started (off the table), over all stored episodes and the
+    last `last`, and the share in which the gripper came within the stage threshold of it."""
+    buf, dec = run.buffer, run.dec
+    obs = buf.obs[: buf.n_stored]
+    parts = []
+    for i, o in enumerate(dec.objects):
+        pos = obs[..., o]
+        off = pos[:, -1, 2] < pos[:, 0, 2] - 0.05
+        near = np.linalg.norm(obs[..., dec.gripper] - pos, axis=-1).min(1) < dec.stage_threshold
+        parts.append(f"object {i + 1} off the table {off.mean():.0%} (last {last}: "
+                     f"{off[-last:].mean():.0%}), reached {near[-last:].mean():.0%} of the last "
+                     f"{last}")
+    return f"{len(obs)} episodes; " + "; ".join(parts)
+
+
 def foresight(run: Run, j: int, n: int = 4096) -> str:
     """FR on subtask j (the task, or a reach subtask: phi is then the gripper)."""
     fr = run.relabeler
@@ -121,6 +140,7 @@ def main() -> None:
         print(f"{run_dir}:\n  Q calibration: {q_calibration(run, args.episodes)}")
         if run.dec.n_subtasks > 1:
             print(f"  guide policy: {guide_policy(run, args.episodes)}")
+            print(f"  training episodes: {training_episodes(run)}")
         if isinstance(run.relabeler, Foresight):
             for j, sub in enumerate(run.dec.subtasks):
                 print(f"  foresight relabeling, subtask {sub.name}: {foresight(run, j)}")
