@@ -86,17 +86,29 @@ def guide_policy(run: Run, n: int) -> str:
 def training_episodes(run: Run, last: int = 500) -> str:
     """What the replay buffer's training episodes did to each object: the share that ended with
     it more than 5 cm below where it started (off the table), over all stored episodes and the
-    last `last`, and the share in which the gripper came within the stage threshold of it."""
+    last `last`; over the last `last`, the share in which the gripper came within the stage
+    threshold of it and the median step it first did, the median step it left the table, and
+    how close it came to its goal (median; share within the task's threshold at some step).
+    An object's goal is the goal's i-th block of 3, as on the Fetch and two-cube tasks."""
     buf, dec = run.buffer, run.dec
-    obs = buf.obs[: buf.n_stored]
+    obs, goals = buf.obs[: buf.n_stored], buf.g[: buf.n_stored]
+    thr = dec.subtasks[-1].threshold
     parts = []
     for i, o in enumerate(dec.objects):
         pos = obs[..., o]
-        off = pos[:, -1, 2] < pos[:, 0, 2] - 0.05
-        near = np.linalg.norm(obs[..., dec.gripper] - pos, axis=-1).min(1) < dec.stage_threshold
+        below = pos[..., 2] < pos[:, :1, 2] - 0.05
+        off = below[:, -1]
+        near = np.linalg.norm(obs[..., dec.gripper] - pos, axis=-1) < dec.stage_threshold
+        near, below, off_last = near[-last:], below[-last:], off[-last:]
+        to_goal = np.linalg.norm(pos[-last:, :-1] - goals[-last:, :, 3 * i: 3 * i + 3], axis=-1)
+        reach_t = np.median(near.argmax(1)[near.any(1)]) if near.any() else float("nan")
+        off_t = np.median(below.argmax(1)[below.any(1)]) if below.any() else float("nan")
         parts.append(f"object {i + 1} off the table {off.mean():.0%} (last {last}: "
-                     f"{off[-last:].mean():.0%}), reached {near[-last:].mean():.0%} of the last "
-                     f"{last}")
+                     f"{off_last.mean():.0%}, leaving it at step {off_t:.0f}, median), reached "
+                     f"in {near.any(1).mean():.0%} of the last {last} (first at step "
+                     f"{reach_t:.0f}, median), closest to its goal {np.median(to_goal.min(1)):.3f}"
+                     f" m (median; from {np.median(to_goal[:, 0]):.3f} m at the start), within "
+                     f"{thr} m of it at some step in {np.mean(to_goal.min(1) <= thr):.0%}")
     return f"{len(obs)} episodes; " + "; ".join(parts)
 
 
