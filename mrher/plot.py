@@ -27,7 +27,7 @@ def style_success_axes(ax, ylabel: str = "test success") -> None:
     """Shared look of every success-vs-steps plot."""
     ax.set_xlabel("env steps (K)")
     ax.set_ylabel(ylabel)
-    if ylabel.endswith(("success", "frac")):
+    if "success" in ylabel or "frac" in ylabel:  # also per subtask: test_success_reach1
         ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
