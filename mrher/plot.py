@@ -23,14 +23,15 @@ def read_progress(run_dir: Path, column: str = "test_success") -> tuple[list[flo
     return [float(r["env_steps"]) for r in rows], [float(r[column]) for r in rows]
 
 
-def style_success_axes(ax, ylabel: str = "test success") -> None:
-    """Shared look of every success-vs-steps plot."""
+def style_success_axes(ax, ylabel: str = "test success", legend: bool = True) -> None:
+    """Shared look of every success-vs-steps plot (`legend=False`: the caller draws one)."""
     ax.set_xlabel("env steps (K)")
     ax.set_ylabel(ylabel)
     if "success" in ylabel or "frac" in ylabel:  # also per subtask: test_success_reach1
         ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    if legend:
+        ax.legend(fontsize=7)
 
 
 def plot_runs(run_dirs: list[Path], out: Path,
@@ -66,14 +67,13 @@ def plot_runs(run_dirs: list[Path], out: Path,
             seen.add(group)
             ax.plot([s / 1000 for s in steps], values, color=colours[group], label=label,
                     alpha=0.7 if many else 1.0, lw=1.2)
-        style_success_axes(ax, column)
+        style_success_axes(ax, column, legend=False)
     # one legend under the panels: a label naming the fields on which runs differ is longer
     # than a panel is wide
     entries: dict[str, object] = {}
     for ax in axes[0]:
         for handle, text in zip(*ax.get_legend_handles_labels(), strict=True):
             entries.setdefault(text, handle)
-        ax.get_legend().remove()
     legend_h = 0.2 * len(entries) + 0.2
     fig.set_figheight(4 + legend_h)
     fig.legend(list(entries.values()), list(entries), loc="lower center", fontsize=7,

@@ -17,7 +17,8 @@
   and the positive-reward share of FR's goals against HER future's on the same transitions.
   For every subtask: on the reach subtask phi is the gripper, which moves centimetres a step.
 - Training episodes (decomposed runs), from the replay buffer: how often each object ends
-  off the table, and how often the gripper reached it (the stage check's distance).
+  off the table and when it leaves it, how often and when the gripper reached it (the stage
+  check's distance), and how close it came to its goal.
 
     python scripts/diagnose_run.py results/rher/FetchPush/seed0 [...] [--episodes 30]
 """
@@ -94,13 +95,14 @@ def training_episodes(run: Run, last: int = 500) -> str:
     obs, goals = buf.obs[: buf.n_stored], buf.g[: buf.n_stored]
     thr = dec.subtasks[-1].threshold
     parts = []
+    recent, recent_goals = obs[-last:], goals[-last:]
     for i, o in enumerate(dec.objects):
-        pos = obs[..., o]
+        off = obs[:, -1, o][:, 2] < obs[:, 0, o][:, 2] - 0.05
+        pos = recent[..., o]  # the rest over the last `last` episodes only
         below = pos[..., 2] < pos[:, :1, 2] - 0.05
-        off = below[:, -1]
-        near = np.linalg.norm(obs[..., dec.gripper] - pos, axis=-1) < dec.stage_threshold
-        near, below, off_last = near[-last:], below[-last:], off[-last:]
-        to_goal = np.linalg.norm(pos[-last:, :-1] - goals[-last:, :, 3 * i: 3 * i + 3], axis=-1)
+        off_last = below[:, -1]
+        near = np.linalg.norm(recent[..., dec.gripper] - pos, axis=-1) < dec.stage_threshold
+        to_goal = np.linalg.norm(pos[:, :-1] - recent_goals[..., 3 * i: 3 * i + 3], axis=-1)
         reach_t = np.median(near.argmax(1)[near.any(1)]) if near.any() else float("nan")
         off_t = np.median(below.argmax(1)[below.any(1)]) if below.any() else float("nan")
         parts.append(f"object {i + 1} off the table {off.mean():.0%} (last {last}: "
