@@ -28,6 +28,9 @@ class Config:
     """Named algorithm (see `mrher.algos.ALGOS`); it sets the component fields below."""
     env: str = "FetchPush"
     """Task short name (see `mrher.envs.ENVS`)."""
+    episode_steps: int = 0
+    """Horizon T of training and test episodes; 0 takes the task's (50 per object). RHER's
+    multi-object code uses 60 steps for two objects."""
     seed: int = 0
     """Seeds numpy, torch and the environment (MuJoCo resets through the env's own RNG)."""
     epochs: int = 0
@@ -86,6 +89,17 @@ class Config:
     come within 0.03 of the cube's centre)."""
     sges_reach_prob: float = 0.5
     """SGES: probability of acting with the reach policy while the object is not reached."""
+    sges_actor: str = "subtask"
+    """SGES with several objects: who acts when the reach guide does not, subtask = the
+    manipulate subtask of the object being worked on, task = the task's own policy (with one
+    object both are the task's policy); curriculum = RHER's multi-object rule: from
+    s = max(stage, start stage), s's policy with probability `sges_reach_prob`, else the next
+    subtask's (see `mrher.explore`)."""
+    curriculum_window: int = 10
+    """sges_actor=curriculum: epochs over which each subtask's test success is averaged."""
+    curriculum_threshold: float = 0.8
+    """sges_actor=curriculum: the start stage is the last subtask whose averaged test success
+    reaches this."""
     # --- dynamics models (MHER, MRHER) -----------------------------------------------------
     model_ensemble: int = 3
     """Members of the delta-state ensemble; predictions use the ensemble mean."""
@@ -189,7 +203,7 @@ class Config:
 # What a field added after runs were made meant for those runs (their config.json lacks it),
 # where that differs from its default for new runs: a resume continues with the same numerics.
 LEGACY_DEFAULTS: dict[str, Any] = {"flush_denormals": False, "precision": "fp32",
-                                   "gcsl_norm": "relabeled"}
+                                   "gcsl_norm": "relabeled", "sges_actor": "task"}
 
 
 class ConfigError(ValueError):
@@ -226,10 +240,11 @@ _POS = ("float", 0.0, math.inf, True, True)
 DOMAINS: dict[str, tuple] = {
     "seed": ("int", 0, math.inf, False, True),
     "epochs": ("int", 0, math.inf, False, True),  # 0: the task's budget
+    "episode_steps": ("int", 0, math.inf, False, True),  # 0: the task's horizon
     **{n: ("int", 1, math.inf, False, True) for n in (
         "episodes_per_epoch", "updates_per_episode", "batch_size", "buffer_size", "hidden",
         "layers", "model_ensemble", "model_hidden", "model_layers", "model_warmup_batch",
-        "rollout_steps", "mbr_steps", "imagine_steps")},
+        "rollout_steps", "mbr_steps", "imagine_steps", "curriculum_window")},
     **{n: ("int", 0, math.inf, False, True) for n in (
         "test_episodes", "subtask_test_episodes", "model_updates_per_batch",
         "model_warmup_updates")},
@@ -237,7 +252,7 @@ DOMAINS: dict[str, tuple] = {
                          "norm_clip")},
     "gamma": ("float", 0.0, 1.0, True, True),
     **{n: _UNIT for n in ("polyak", "random_eps", "relabel_ratio", "sges_reach_prob",
-                          "imagine_ratio")},
+                          "imagine_ratio", "curriculum_threshold")},
     **{n: _NONNEG for n in ("action_l2", "noise_eps", "rollout_noise", "gcsl_alpha",
                             "curiosity_scale", "stage_threshold")},
     "fr_reset_threshold": ("float", -math.inf, math.inf, True, True),  # < 0: never reset
@@ -245,6 +260,7 @@ DOMAINS: dict[str, tuple] = {
     "goal_encoding": ("slot", "onehot"),
     "precision": ("fp32", "bf16"),
     "gcsl_norm": ("mher", "relabeled"),
+    "sges_actor": ("subtask", "task", "curriculum"),
 }
 
 

@@ -5,6 +5,9 @@ has not reached the object, act with the (already learned) reach policy with pro
 `sges_reach_prob`, otherwise with the main-task policy, whose actions are replaced by uniform
 random ones at the random-action rate. Once reached, always the main-task policy. Noise on
 both. At test time: the main-task policy, no noise.
+
+With several objects the stage says which object is worked on; SGES guides with that object's
+reach policy, and otherwise the manipulate subtask of that object acts (`Config.sges_actor`).
 """
 
 from __future__ import annotations
@@ -15,28 +18,51 @@ from mrher.ddpg import DDPG
 from mrher.tasks import Decomposition
 
 
+def start_stage(success: list[list[float]], window: int, threshold: float) -> int:
+    """RHER's start stage (its multi-object code): the last subtask whose test success,
+    averaged over its last `window` epochs, reaches `threshold`; 0 while none does.
+    `success[j]` holds subtask j's test success, one entry per epoch."""
+    solved = [j for j, s in enumerate(success) if s and np.mean(s[-window:]) >= threshold]
+    return max(solved, default=0)
+
+
 def choose_subtask(dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray,
-                   reach_prob: float, rng: np.random.Generator) -> int:
-    """SGES: index of the subtask whose policy acts at this training step. In the reach stage
-    of an object, that object's reach policy with probability `reach_prob`, else the task's."""
+                   reach_prob: float, rng: np.random.Generator, actor: str = "subtask",
+                   start: int = 0) -> int:
+    """SGES: index of the subtask whose policy acts at this training step.
+
+    `actor="subtask"` or `"task"`: in the reach stage of an object, that object's reach
+    policy with probability `reach_prob`; otherwise the manipulate subtask of the object being
+    worked on ("subtask") or the task's policy ("task"). With one object both are the task's.
+    `actor="curriculum"` (RHER's multi-object code): from s = max(stage, `start`), subtask s
+    with probability `reach_prob`, else subtask s + 1; the task alone once s is the task. With
+    `start` 0 it differs from "subtask" only once an object is reached, where it acts half of
+    the time with the next object's reach policy."""
     main = dec.n_subtasks - 1
-    if main > 0:
-        guide = dec.guide(obs, desired_goal)
-        if guide is not None and rng.random() < reach_prob:
-            return guide
-    return main
+    if not dec.objects:
+        return main
+    stage = int(dec.stage(obs, desired_goal))
+    if actor == "curriculum":
+        s = max(stage, start)
+        if s == main:
+            return main
+        return s if rng.random() < reach_prob else s + 1
+    if stage % 2 == 0 and rng.random() < reach_prob:
+        return stage  # the reach subtask of object stage // 2
+    return stage | 1 if actor == "subtask" else main
 
 
 def explore_action(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray,
                    rng: np.random.Generator, noise_eps: float, random_eps: float,
-                   reach_prob: float) -> tuple[np.ndarray, int]:
+                   reach_prob: float, actor: str = "subtask",
+                   start: int = 0) -> tuple[np.ndarray, int]:
     """A training action (act_dim,) for one observation, and the subtask that chose it."""
-    j = choose_subtask(dec, obs, desired_goal, reach_prob, rng)
+    j = choose_subtask(dec, obs, desired_goal, reach_prob, rng, actor, start)
     goal = dec.subtasks[j].goal(obs, desired_goal)
     a = agent.act(obs[None], goal[None], j)[0]
     a = np.clip(a + noise_eps * rng.standard_normal(a.shape), -1.0, 1.0)
     # the reach branch is a guide, never replaced by random actions (RHER)
-    if j == dec.n_subtasks - 1 and rng.random() < random_eps:
+    if not dec.is_reach(j) and rng.random() < random_eps:
         a = rng.uniform(-1.0, 1.0, a.shape)
     return a.astype(np.float32), j
 
@@ -55,3 +81,18 @@ def test_actions(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goal:
     `test_action` gives state b alone."""
     j = dec.n_subtasks - 1 if j is None else j
     return agent.act_rows(obs, dec.subtasks[j].goal(obs, desired_goal), j)
+
+
+def relay_actions(agent: DDPG, dec: Decomposition, obs: np.ndarray,
+                  desired_goal: np.ndarray) -> np.ndarray:
+    """The relay's deterministic actions for a batch of states (B, .): each row acted by the
+    manipulate subtask of the object it is working on (the first one not yet placed)."""
+    acting = dec.stage(obs, desired_goal) | 1
+    out = None
+    for j in np.unique(acting):  # one batched call per subtask, not per row
+        rows = acting == j
+        a = test_actions(agent, dec, obs[rows], desired_goal[rows], int(j))
+        if out is None:
+            out = np.empty((len(obs), a.shape[1]), a.dtype)
+        out[rows] = a
+    return out

@@ -92,12 +92,21 @@ def _has_column(run_dir: Path, column: str) -> bool:
 
 def _config(d: Path) -> dict | None:
     """A run's config.json, with the fields it predates filled in as `Config.from_dict` does
-    (their legacy value where there is one, else the default)."""
+    (their legacy value where there is one, else the default). `sges_actor` is left out for
+    tasks of one object, where both of its values are the same algorithm."""
     from mrher.config import LEGACY_DEFAULTS
+    from mrher.envs import UnknownEnv, get_spec
 
     if not (d / "config.json").exists():
         return None
-    return {**_defaults(), **LEGACY_DEFAULTS, **json.loads((d / "config.json").read_text())}
+    c = {**_defaults(), **LEGACY_DEFAULTS, **json.loads((d / "config.json").read_text())}
+    try:
+        achieved = get_spec(c["env"]).achieved
+        if achieved.stop - achieved.start <= 3:  # one object's position (or none)
+            c.pop("sges_actor")
+    except UnknownEnv:
+        pass
+    return c
 
 
 def _defaults() -> dict:

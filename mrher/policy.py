@@ -53,7 +53,7 @@ def evaluate(policy: Policy, episodes: int, seed: int) -> float:
     """Success rate of the deterministic policy over `episodes` episodes seeded seed, seed+1..."""
     from mrher.envs import make_env
 
-    env = make_env(policy.env_name)
+    env = make_env(policy.env_name, episode_steps=policy.cfg.episode_steps)
     return sum(run_episode(env, policy.act, seed=seed + e).success
                for e in range(episodes)) / episodes
 
@@ -80,7 +80,7 @@ class Policy:
 
         cfg = checkpoint.load_config(run_dir)
         state = checkpoint.read(run_dir)["agent"]
-        env = make_env(cfg.env)
+        env = make_env(cfg.env, episode_steps=cfg.episode_steps)
         space = env.observation_space
         dims = {"obs": space["observation"].shape[0], "goal": space["desired_goal"].shape[0],
                 "act": env.action_space.shape[0], "subtasks": len(state["g_norms"])}

@@ -61,7 +61,8 @@ def record(policy, episodes: int, out: Path, size: int = 240, fps: int = 25,
     if out.suffix not in (".mp4", ".gif"):
         raise ConfigError(f"--out {out}: the file must end in .mp4 or .gif")
     choose_gl_backend()
-    env = make_env(policy.env_name, render_mode="rgb_array", width=size, height=size,
+    env = make_env(policy.env_name, render_mode="rgb_array",
+                   episode_steps=policy.cfg.episode_steps, width=size, height=size,
                    default_camera_config=TASK_CAMERA.get(policy.env_name, CAMERA))
     out.parent.mkdir(parents=True, exist_ok=True)
     frames = 0

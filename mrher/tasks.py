@@ -102,13 +102,10 @@ class Decomposition:
         """True where the gripper has reached the object being worked on: the SGES switch."""
         return self.stage(obs, desired_goal) % 2 == 1
 
-    def guide(self, obs: np.ndarray, desired_goal: np.ndarray) -> int | None:
-        """SGES: the reach subtask whose policy may guide at this (single) observation, or
-        None once the object worked on is reached (or there is nothing to reach)."""
-        if not self.objects:
-            return None
-        st = int(self.stage(obs, desired_goal))
-        return st if st % 2 == 0 else None
+    def is_reach(self, j: int) -> bool:
+        """Whether subtask j reaches an object (an SGES guide): the even indices of a
+        decomposition (reach object i is subtask 2i, manipulate it 2i+1)."""
+        return bool(self.objects) and j % 2 == 0
 
 
 def main_task(achieved: slice, reward: RewardFn, threshold: float) -> Subtask:

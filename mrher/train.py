@@ -12,6 +12,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -23,7 +24,7 @@ from mrher.ddpg import DDPG
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
 from mrher.episode import Episode, run_lockstep
-from mrher.explore import explore_action, test_actions
+from mrher.explore import explore_action, relay_actions, start_stage, test_actions
 from mrher.logger import EpochLogger
 from mrher.relabel import episode_goals, sample_batch
 
@@ -42,7 +43,7 @@ class Run:
         torch.manual_seed(cfg.seed)
         self.cfg, self.run_dir = cfg, Path(run_dir)
         self.spec = get_spec(cfg.env)
-        self.env, self.test_env = make_env(cfg.env), make_env(cfg.env)
+        self.env, self.test_env = self.make_env(), self.make_env()
         d = cfg.stage_threshold or self.spec.stage_threshold
         self.dec = decomposition_for(cfg.env, self.env, cfg.decompose, d)
         space = self.env.observation_space
@@ -66,6 +67,12 @@ class Run:
         self._test_pool: list = []  # copies of the test env for lockstep evaluation
         self.seen: dict[str, object] = {}  # extras' reads of a minibatch before the models train
         self.epoch, self.env_steps, self.wall_s = 0, 0, 0.0
+        # each subtask's test success per epoch (the task's last): SGES's curriculum reads it
+        self.success_history: list[list[float]] = [[] for _ in range(M)]
+
+    def make_env(self) -> gym.Env:
+        """A fresh env of this run's task and horizon."""
+        return make_env(self.cfg.env, episode_steps=self.cfg.episode_steps)
 
     def _relabeler(self):
         model = self.model.predict if self.model is not None else None
@@ -87,6 +94,7 @@ class Run:
             "env_rng": env_rng(self.env), "test_env_rng": env_rng(self.test_env),
             "torch_rng": torch.get_rng_state(),
             "buffer": self.buffer.state_dict(),
+            "success_history": self.success_history,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -105,6 +113,9 @@ class Run:
         torch.set_rng_state(state["torch_rng"])
         self.epoch, self.env_steps, self.wall_s = (state["epoch"], state["env_steps"],
                                                    state["wall_s"])
+        # checkpoints from before the history was kept: their runs never read it
+        self.success_history = state.get("success_history",
+                                         [[] for _ in range(self.dec.n_subtasks)])
 
     def save(self) -> None:
         checkpoint.write(self.run_dir, self.state_dict())
@@ -127,6 +138,12 @@ class Run:
         return run
 
     @property
+    def relays(self) -> bool:
+        """Whether the relay of manipulate subtasks differs from the task's own policy (several
+        objects), so that its test success is logged (`test_success_relay`)."""
+        return len(self.dec.objects) > 1
+
+    @property
     def epochs(self) -> int:
         return self.cfg.epochs or self.spec.epochs
 
@@ -141,15 +158,30 @@ class Run:
         g = np.empty((self.T, self.goal_dim), np.float32)
         stages = np.zeros(dec.n_stages)
         info: dict = {}
+        start = self.start_stage()
         for t in range(self.T):
             obs[t], g[t] = od["observation"], od["desired_goal"]
             stages[dec.stage(obs[t], g[t])] += 1
             acts[t], _ = explore_action(self.agent, dec, obs[t], g[t], self.rng, cfg.noise_eps,
-                                        cfg.random_eps, cfg.sges_reach_prob)
+                                        cfg.random_eps, cfg.sges_reach_prob, cfg.sges_actor,
+                                        start)
             od, _, _, _, info = self.env.step(acts[t])
         obs[self.T] = od["observation"]
         self.env_steps += self.T
         return dict(obs=obs, g=g, actions=acts), float(info["is_success"]), stages
+
+    @property
+    def curriculum(self) -> bool:
+        """Whether SGES starts from the stage the subtasks' test success says (RHER's
+        multi-object curriculum, `sges_actor="curriculum"`)."""
+        return self.cfg.sges_actor == "curriculum" and bool(self.dec.objects)
+
+    def start_stage(self) -> int:
+        """The subtask SGES starts from (0 without the curriculum)."""
+        if not self.curriculum:
+            return 0
+        return start_stage(self.success_history, self.cfg.curriculum_window,
+                           self.cfg.curriculum_threshold)
 
     def store(self, ep: dict[str, np.ndarray]) -> None:
         self.buffer.store(ep["obs"], ep["g"], ep["actions"])
@@ -188,17 +220,25 @@ class Run:
         self.agent.update_targets()
 
     # --- evaluation -----------------------------------------------------------------------
-    def evaluate(self, episodes: int, j: int | None = None) -> tuple[float, list[Episode]]:
+    def evaluate(self, episodes: int, j: int | None = None,
+                 relay: bool = False) -> tuple[float, list[Episode]]:
         """Success rate of subtask j's deterministic policy (default: the task) on the test
-        env, and its episodes (real trajectories, for the model diagnostics). The episodes
-        run in lockstep on copies of the test env, with the episodes and numbers that running
-        them one after another would give (`run_lockstep`, `DDPG.act_rows`)."""
+        env, and its episodes (real trajectories, for the model diagnostics). With `relay`,
+        the task's success when each step is acted by the manipulate subtask of the object
+        being worked on (`relay_actions`). The episodes run in lockstep on copies of the test
+        env, with the episodes and numbers that running them one after another would give
+        (`run_lockstep`, `DDPG.act_rows`)."""
         dec = self.dec
         sub = dec.subtasks[-1 if j is None else j]
         while len(self._test_pool) < episodes:
-            self._test_pool.append(make_env(self.cfg.env))
-        eps = run_lockstep(self.test_env, self._test_pool[:episodes],
-                           lambda o, g: test_actions(self.agent, dec, o, g, j))
+            self._test_pool.append(self.make_env())
+        if relay:
+            def act(o, g):
+                return relay_actions(self.agent, dec, o, g)
+        else:
+            def act(o, g):
+                return test_actions(self.agent, dec, o, g, j)
+        eps = run_lockstep(self.test_env, self._test_pool[:episodes], act)
         if j is None:
             wins = sum(e.success for e in eps)
         else:  # the subtask's own success at the end of the episode
@@ -214,6 +254,10 @@ class Run:
         for sub in self.dec.subtasks[:-1]:
             cols += [f"test_success_{sub.name}", f"mean_q_{sub.name}",
                      f"critic_loss_{sub.name}"]
+        if self.relays:
+            cols.append("test_success_relay")
+        if self.curriculum:
+            cols.append("start_stage")
         if self.dec.n_subtasks > 1:
             cols += [f"stage_frac_{i}" for i in range(self.dec.n_stages)]
         if self.relabeler is not None:
@@ -286,6 +330,7 @@ class Run:
         log: dict[str, list[float]] = defaultdict(list)
         stages = np.zeros(self.dec.n_stages)
         update_s, n_updates = 0.0, 0
+        start = self.start_stage()  # what this epoch's episodes start from
         for _ in range(cfg.episodes_per_epoch):
             ep, success, st = self.collect_episode()
             log["train_success"].append(success)
@@ -301,9 +346,20 @@ class Run:
             bar.update(1)
         self.epoch += 1
         row: dict[str, float] = {"epoch": self.epoch, "env_steps": self.env_steps}
+        test_rng = self.test_env.unwrapped.np_random.bit_generator
+        first = test_rng.state
         row["test_success"], test_eps = self.evaluate(cfg.test_episodes)
         for j, sub in enumerate(self.dec.subtasks[:-1]):
             row[f"test_success_{sub.name}"] = self.evaluate(cfg.subtask_test_episodes, j)[0]
+        if self.relays:  # on the task test's own episodes; the test RNG goes on as without it
+            last, test_rng.state = test_rng.state, first
+            row["test_success_relay"] = self.evaluate(cfg.test_episodes, relay=True)[0]
+            test_rng.state = last
+        for j, sub in enumerate(self.dec.subtasks):
+            key = "test_success" if j == self.dec.n_subtasks - 1 else f"test_success_{sub.name}"
+            self.success_history[j].append(row[key])
+        if self.curriculum:
+            row["start_stage"] = start
         for k, v in log.items():
             row[k] = float(np.mean(v))
         if self.dec.n_subtasks > 1:

@@ -247,7 +247,9 @@ def test_probability_of_improvement_of_the_compared_pairs():
     assert "| 1.00 [1.00, 1.00] |  |" in rows[("| mrher", "rher", "FetchPush")]
     marked = rows[("| mrher", "rher-eps0.05", "FetchPush")]
     assert "preliminary: < 5 seeds" in marked and "numerics differ" in marked
-    assert "| 1.00 [1.00, 1.00] |" in rows[("| rher-eps0.05", "rher", "FetchPush")]
+    # below 5 seeds a side: the point estimate, no interval
+    assert "| 1.00 (no CI below 5 seeds) |" in rows[("| rher-eps0.05", "rher", "FetchPush")]
+    assert "[" not in rows[("| rher-eps0.05", "rher", "FetchPush")].split(" | ")[7]
     # the same curves on both sides: no improvement either way
     same = [Curves("mrher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5),
             Curves("rher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5)]

@@ -6,13 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mrher.explore import choose_subtask
+from mrher.explore import choose_subtask, relay_actions
 from mrher.relabel import reset_goals
-from mrher.tasks import blocks_reward, objects_decomposition
+from mrher.tasks import blocks_reward, objects_decomposition, single_task
 
 GRIP, OBJ1, OBJ2 = slice(0, 3), slice(3, 6), slice(6, 9)
 G1, G2 = np.array([1.3, 0.6, 0.42]), np.array([1.2, 0.9, 0.42])
 GOAL = np.concatenate([G1, G2])
+P1, P2 = np.array([1.0, 0.7, 0.42]), np.array([1.1, 0.8, 0.42])  # cubes away from their goals
+FAR = np.array([1.0, 1.0, 0.6])  # the gripper away from both
 
 
 def obs(grip, o1, o2) -> np.ndarray:
@@ -30,15 +32,13 @@ def test_four_stages_and_subtasks_in_order(dec):
 
 
 def test_stage_check_none_placed_first_placed_all_placed(dec):
-    p1, p2 = np.array([1.0, 0.7, 0.42]), np.array([1.1, 0.8, 0.42])
-    far = np.array([1.0, 1.0, 0.6])
     cases = [
-        (obs(far, p1, p2), 0),            # nothing placed, gripper away from object 1
-        (obs(p1 + 0.01, p1, p2), 1),      # nothing placed, gripper at object 1
-        (obs(p2, G1, p2), 3),             # object 1 placed, gripper at object 2
-        (obs(far, G1, p2), 2),            # object 1 placed, gripper away from object 2
-        (obs(far, G1, G2), 3),            # all placed: the last stage
-        (obs(p1, p1, G2), 1),             # object 2 placed first: object 1 is still next
+        (obs(FAR, P1, P2), 0),            # nothing placed, gripper away from object 1
+        (obs(P1 + 0.01, P1, P2), 1),      # nothing placed, gripper at object 1
+        (obs(P2, G1, P2), 3),             # object 1 placed, gripper at object 2
+        (obs(FAR, G1, P2), 2),            # object 1 placed, gripper away from object 2
+        (obs(FAR, G1, G2), 3),            # all placed: the last stage
+        (obs(P1, P1, G2), 1),             # object 2 placed first: object 1 is still next
     ]
     o = np.stack([c[0] for c in cases])
     np.testing.assert_array_equal(dec.stage(o, np.broadcast_to(GOAL, (len(cases), 6))),
@@ -48,26 +48,25 @@ def test_stage_check_none_placed_first_placed_all_placed(dec):
 
 
 def test_subtask_goals_and_rewards(dec):
-    p1, p2 = np.array([1.0, 0.7, 0.42]), np.array([1.1, 0.8, 0.42])
     grip = np.array([1.0, 1.0, 0.6])
-    o = obs(grip, p1, p2)
+    o = obs(grip, P1, P2)
     reach1, place1, reach2, task = dec.subtasks
     # reach object 1: gripper in block 1, goal block 1 = object 1 now, object 2 stays
-    np.testing.assert_allclose(reach1.achieved(o), np.concatenate([grip, p2]))
-    np.testing.assert_allclose(reach1.goal(o, GOAL), np.concatenate([p1, p2]))
+    np.testing.assert_allclose(reach1.achieved(o), np.concatenate([grip, P2]))
+    np.testing.assert_allclose(reach1.goal(o, GOAL), np.concatenate([P1, P2]))
     # place object 1: its goal, object 2 where it is now
-    np.testing.assert_allclose(place1.achieved(o), np.concatenate([p1, p2]))
-    np.testing.assert_allclose(place1.goal(o, GOAL), np.concatenate([G1, p2]))
+    np.testing.assert_allclose(place1.achieved(o), np.concatenate([P1, P2]))
+    np.testing.assert_allclose(place1.goal(o, GOAL), np.concatenate([G1, P2]))
     # reach object 2: object 1 held at its goal, gripper to object 2
-    np.testing.assert_allclose(reach2.achieved(o), np.concatenate([p1, grip]))
-    np.testing.assert_allclose(reach2.goal(o, GOAL), np.concatenate([G1, p2]))
+    np.testing.assert_allclose(reach2.achieved(o), np.concatenate([P1, grip]))
+    np.testing.assert_allclose(reach2.goal(o, GOAL), np.concatenate([G1, P2]))
     np.testing.assert_allclose(task.goal(o, GOAL), GOAL)
     # rewards on phi(s_{t+1}): every block must hold
-    at_obj1 = obs(p1 + 0.01, p1, p2)
+    at_obj1 = obs(P1 + 0.01, P1, P2)
     assert reach1.reward(reach1.achieved(at_obj1), reach1.goal(o, GOAL)) == 0
-    knocked = obs(p1 + 0.01, p1, p2 + 0.1)  # reached object 1 but pushed object 2 away
+    knocked = obs(P1 + 0.01, P1, P2 + 0.1)  # reached object 1 but pushed object 2 away
     assert reach1.reward(reach1.achieved(knocked), reach1.goal(o, GOAL)) == -1
-    placed1 = obs(grip, G1, p2)
+    placed1 = obs(grip, G1, P2)
     assert place1.reward(place1.achieved(placed1), place1.goal(o, GOAL)) == 0
     assert task.reward(task.achieved(placed1), GOAL) == -1
     assert task.reward(task.achieved(obs(grip, G1, G2)), GOAL) == 0
@@ -79,16 +78,43 @@ def test_reward_is_success_every_object_within_threshold():
     np.testing.assert_array_equal(r(ach, np.array([0, 0, 0, 1, 1, 1])), [0, -1, 0])
 
 
-def test_sges_guide_is_the_reach_policy_of_the_current_object(dec):
+@pytest.mark.parametrize("actor", ["subtask", "task"])
+def test_sges_guide_is_the_reach_policy_of_the_current_object(dec, actor):
     rng = np.random.default_rng(0)
-    p1, p2 = np.array([1.0, 0.7, 0.42]), np.array([1.1, 0.8, 0.42])
-    far = np.array([1.0, 1.0, 0.6])
     n = 4000
-    for o, guide in ((obs(far, p1, p2), 0), (obs(far, G1, p2), 2)):
-        picks = np.array([choose_subtask(dec, o, GOAL, 0.5, rng) for _ in range(n)])
-        assert set(picks) == {guide, 3} and abs((picks == guide).mean() - 0.5) < 0.04
-    for o in (obs(p1, p1, p2), obs(p2, G1, p2), obs(far, G1, G2)):  # reached: the task's
-        assert {choose_subtask(dec, o, GOAL, 0.5, rng) for _ in range(200)} == {3}
+    # in the reach stage of cube 1 (stage 0) and of cube 2 (stage 2): that cube's reach
+    # policy half of the time, else its manipulate subtask (or, with actor="task", the task)
+    for o, guide in ((obs(FAR, P1, P2), 0), (obs(FAR, G1, P2), 2)):
+        other = guide + 1 if actor == "subtask" else 3
+        picks = np.array([choose_subtask(dec, o, GOAL, 0.5, rng, actor) for _ in range(n)])
+        assert set(picks) == {guide, other} and abs((picks == guide).mean() - 0.5) < 0.04
+    # reached: no guide; cube 1 reached -> place1 (subtask 1), cube 2 or all placed -> task
+    cases = ((obs(P1, P1, P2), 1), (obs(P2, G1, P2), 3), (obs(FAR, G1, G2), 3))
+    for o, acting in cases:
+        expect = acting if actor == "subtask" else 3
+        assert {choose_subtask(dec, o, GOAL, 0.5, rng, actor) for _ in range(200)} == {expect}
+
+
+def test_random_actions_replace_the_manipulate_subtasks_never_the_guides(dec):
+    assert [dec.is_reach(j) for j in range(4)] == [True, False, True, False]
+    one = objects_decomposition(GRIP, (OBJ1,), threshold=0.05)
+    assert [one.is_reach(j) for j in range(2)] == [True, False]
+    # no decomposition: the one subtask is the task, never a guide
+    assert not single_task(OBJ1, blocks_reward(0.05, 1), 0.05).is_reach(0)
+
+
+class ByIndex:
+    """A stand-in agent whose action names the subtask that chose it."""
+
+    def act_rows(self, o, g, j):
+        return np.full((len(o), 4), float(j), np.float32)
+
+
+def test_relay_acts_each_row_with_the_current_objects_manipulate_subtask(dec):
+    rows = np.stack([obs(FAR, P1, P2), obs(P1, P1, P2), obs(FAR, G1, P2), obs(P2, G1, P2),
+                     obs(FAR, G1, G2)])
+    a = relay_actions(ByIndex(), dec, rows, np.tile(GOAL, (5, 1)))
+    np.testing.assert_array_equal(a[:, 0], [1, 1, 3, 3, 3])
 
 
 def test_fr_goal_reset_acts_per_object_block():
@@ -100,3 +126,57 @@ def test_fr_goal_reset_acts_per_object_block():
     # one object: the mask keeps its (n, B) shape
     single = traj[:, :, :3]
     assert reset_goals(single, 0.05)[1].shape == (1, 1)
+
+
+def test_start_stage_is_the_last_subtask_solved_on_average():
+    from mrher.explore import start_stage
+
+    assert start_stage([[], [], [], []], 10, 0.8) == 0  # nothing tested yet
+    # reach1 solved, place1 at 0.7 on average over the last 2 epochs, later ones not
+    hist = [[1.0, 1.0, 0.9], [0.0, 0.6, 0.8], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    assert start_stage(hist, 2, 0.8) == 0
+    hist[1].append(1.0)  # place1: (0.8 + 1.0) / 2 over the last 2
+    assert start_stage(hist, 2, 0.8) == 1
+    hist[3] = [0.9, 0.9]  # the task solved: it starts there, whatever came before
+    assert start_stage(hist, 2, 0.8) == 3
+
+
+def test_curriculum_acts_from_the_start_stage_or_the_next(dec):
+    rng = np.random.default_rng(0)
+
+    def picks(o, start, n=2000):
+        return np.array([choose_subtask(dec, o, GOAL, 0.5, rng, "curriculum", start)
+                         for _ in range(n)])
+
+    # start 0: reach cube 1 -> reach1 or place1; cube 1 reached -> place1 or reach2
+    for o, s in ((obs(FAR, P1, P2), 0), (obs(P1, P1, P2), 1), (obs(FAR, G1, P2), 2)):
+        p = picks(o, 0)
+        assert set(p) == {s, s + 1} and abs((p == s).mean() - 0.5) < 0.05
+    # a later start stage overrides an earlier stage; the task acts alone once there
+    assert set(picks(obs(FAR, P1, P2), 2)) == {2, 3}
+    assert set(picks(obs(FAR, P1, P2), 3, 200)) == {3}
+    assert set(picks(obs(P2, G1, P2), 0, 200)) == {3}
+
+
+def test_a_curriculum_run_logs_its_start_stage_and_resumes_bit_for_bit(tmp_path):
+    from conftest import TINY
+    from mrher.cli import main
+
+    args = [*TINY, "--algo", "rher", "--env", "Push2", "--episode-steps", "10",
+            "--sges-actor", "curriculum", "--curriculum-window", "1",
+            "--curriculum-threshold", "0.0"]
+    assert main(["train", "--out", str(tmp_path / "a"), *args, "--epochs", "2"]) == 0
+    assert main(["train", "--out", str(tmp_path / "b"), *args, "--epochs", "1"]) == 0
+    assert main(["train", "--resume", str(tmp_path / "b"), "--epochs", "2"]) == 0
+
+    def rows(d):
+        text = (d / "progress.csv").read_text().splitlines()
+        cols = text[0].split(",")
+        keep = [i for i, c in enumerate(cols) if c not in ("wall_s", "updates_per_s")]
+        return cols, [[r.split(",")[i] for i in keep] for r in text[1:]]
+
+    cols, a = rows(tmp_path / "a")
+    assert rows(tmp_path / "b")[1] == a
+    # threshold 0: every subtask counts as solved after epoch 1, so epoch 2 starts at the task
+    lines = (tmp_path / "a" / "progress.csv").read_text().splitlines()[1:]
+    assert [r.split(",")[cols.index("start_stage")] for r in lines] == ["0", "3"]

@@ -201,3 +201,26 @@ def test_a_diverged_run_stops_keeps_its_last_good_checkpoint_and_resumes(tmp_pat
     monkeypatch.setattr(DDPG, "update", real)
     assert main(["train", "--resume", str(run), "--epochs", "2"]) == 0
     assert rows(run) == rows(straight)
+
+
+def test_episode_steps_sets_the_horizon_and_a_two_object_run_logs_its_relay(tmp_path):
+    train(tmp_path / "p", "--algo", "rher", "--env", "Push2", "--epochs", "1",
+          "--episode-steps", "7")
+    (row,) = rows(tmp_path / "p")
+    assert row["env_steps"] == str(2 * 7)  # two training episodes of 7 steps
+    assert 0.0 <= float(row["test_success_relay"]) <= 1.0
+    run = Run.from_dir(tmp_path / "p", tensorboard=False)
+    assert run.T == 7 and run.buffer.obs.shape[1] == 8
+    assert run.evaluate(1)[1][0].actions.shape[0] == 7
+    # one object: the relay is the task's own policy, so no relay column
+    train(tmp_path / "f", "--algo", "rher", "--env", "FetchPush", "--epochs", "1")
+    assert "test_success_relay" not in rows(tmp_path / "f")[0]
+
+
+def test_sges_actor_is_checked_and_old_runs_keep_the_tasks_policy(tmp_path, capsys):
+    assert main(["train", "--out", str(tmp_path / "x"), "--sges-actor", "relay"]) == 2
+    assert "--sges-actor 'relay'" in capsys.readouterr().err
+    from mrher.config import Config
+
+    assert Config.from_dict({}).sges_actor == "task"  # a config.json from before the field
+    assert Config().sges_actor == "subtask"

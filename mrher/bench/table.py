@@ -284,20 +284,24 @@ def improvement(curves: list[Curves], reps: int = 2000, seed: int = 0) -> str:
                 continue
             n = min(len(cx.steps), len(cy.steps))
             pair = [auc(cx, n)[:, None], auc(cy, n)[:, None]]
-            with rliable_rng(seed):
-                point, ci = rly.get_interval_estimates(
-                    {"xy": pair}, metrics.probability_of_improvement, reps=reps)
-            lo, hi = np.ravel(ci["xy"])[:2]
             notes = []
             if min(len(cx.seeds), len(cy.seeds)) < CI_SEEDS:
-                notes.append("preliminary: < 5 seeds")
+                # a bootstrap over 1-4 runs a side is no interval worth printing
+                p = float(metrics.probability_of_improvement(*pair))
+                prob = f"{p:.2f} (no CI below {CI_SEEDS} seeds)"
+                notes.append(f"preliminary: < {CI_SEEDS} seeds")
+            else:
+                with rliable_rng(seed):
+                    point, ci = rly.get_interval_estimates(
+                        {"xy": pair}, metrics.probability_of_improvement, reps=reps)
+                lo, hi = np.ravel(ci["xy"])[:2]
+                prob = f"{float(np.ravel(point['xy'])[0]):.2f} [{float(lo):.2f}, {float(hi):.2f}]"
             nx, ny = cx.numerics_label(), cy.numerics_label()
             if nx != ny or nx.startswith("MIXED"):
                 notes.append("numerics differ")
             iqm = f"{auc_iqm(pair[0], seed, reps)}; {auc_iqm(pair[1], seed, reps)}"
             lines.append(f"| {x} | {y} | {env} | {len(cx.seeds)}, {len(cy.seeds)} | {n} | "
-                         f"{nx}; {ny} | {iqm} | {float(np.ravel(point['xy'])[0]):.2f} "
-                         f"[{float(lo):.2f}, {float(hi):.2f}] | {'; '.join(notes)} |")
+                         f"{nx}; {ny} | {iqm} | {prob} | {'; '.join(notes)} |")
     return "\n".join(lines) if len(lines) > 2 else ""
 
 
@@ -331,7 +335,8 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
         "For each pair the README compares: the probability that a run of X has a larger area "
         "under its test-success curve (mean success over the common epochs) than a run of Y, "
         "P(X > Y) (rliable's `probability_of_improvement`, Mann-Whitney), with a 95% "
-        "stratified-bootstrap CI over runs (2,000 resamples). 0.5 is no difference. Beside it, "
+        "stratified-bootstrap CI over runs (2,000 resamples) when both sides have 5 seeds, "
+        "the point estimate alone below. 0.5 is no difference. Beside it, "
         "each side's AUC as rliable's interquartile mean (IQM), with its CI at 5 runs and the "
         "runs' range below. Pairs whose "
         "cells have fewer than 5 seeds, or whose numerics differ, are marked: they do not "

@@ -85,10 +85,14 @@ def _register_own_scenes() -> None:
             raise
 
 
-def make_env(name: str, render_mode: str | None = None, **kwargs) -> gym.Env:
-    """A fresh gymnasium env for the short name (seed it with `reset(seed=...)`); extra
-    keyword arguments (width, height) go to the env."""
+def make_env(name: str, render_mode: str | None = None, episode_steps: int = 0,
+             **kwargs) -> gym.Env:
+    """A fresh gymnasium env for the short name (seed it with `reset(seed=...)`), its episodes
+    truncated after `episode_steps` (0: the task's registered horizon); extra keyword
+    arguments (width, height) go to the env."""
     spec = get_spec(name)
+    if episode_steps:
+        kwargs["max_episode_steps"] = episode_steps
     if render_mode is not None:
         os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering by default
     if spec.gym_id.startswith("Fetch"):
