@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
+from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
@@ -232,12 +233,8 @@ class Run:
         sub = dec.subtasks[-1 if j is None else j]
         while len(self._test_pool) < episodes:
             self._test_pool.append(self.make_env())
-        if relay:
-            def act(o, g):
-                return relay_actions(self.agent, dec, o, g)
-        else:
-            def act(o, g):
-                return test_actions(self.agent, dec, o, g, j)
+        act = (partial(relay_actions, self.agent, dec) if relay
+               else partial(test_actions, self.agent, dec, j=j))
         eps = run_lockstep(self.test_env, self._test_pool[:episodes], act)
         if j is None:
             wins = sum(e.success for e in eps)
