@@ -327,7 +327,7 @@ class Run:
         log: dict[str, list[float]] = defaultdict(list)
         stages = np.zeros(self.dec.n_stages)
         update_s, n_updates = 0.0, 0
-        start = self.start_stage()  # what this epoch's episodes start from
+        start_stage = self.start_stage()  # what this epoch's episodes start from
         for _ in range(cfg.episodes_per_epoch):
             ep, success, st = self.collect_episode()
             log["train_success"].append(success)
@@ -356,7 +356,7 @@ class Run:
             key = "test_success" if j == self.dec.n_subtasks - 1 else f"test_success_{sub.name}"
             self.success_history[j].append(row[key])
         if self.curriculum:
-            row["start_stage"] = start
+            row["start_stage"] = start_stage
         for k, v in log.items():
             row[k] = float(np.mean(v))
         if self.dec.n_subtasks > 1:

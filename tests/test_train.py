@@ -35,7 +35,11 @@ def train(out: Path, *extra: str) -> None:
 @pytest.mark.parametrize("algo", sorted(ALGOS))
 def test_every_algorithm_runs_and_logs(tmp_path, algo):
     env = "FetchReach" if algo in ("ddpg", "her", "mher", "ddpg-fr") else "FetchPush"
+    t0 = time.perf_counter()
     train(tmp_path / algo, "--algo", algo, "--env", env, "--epochs", "1")
+    took = time.perf_counter() - t0
+    with open(tmp_path / algo / "progress.csv", newline="") as f:
+        assert 0 < float(next(csv.DictReader(f))["wall_s"]) <= took  # the epoch's own time
     (row,) = rows(tmp_path / algo)
     assert row["epoch"] == "1" and row["env_steps"] == "100"
     for col in ("test_success", "train_success", "critic_loss", "actor_loss", "mean_q"):
