@@ -110,3 +110,10 @@ def test_mrher_trains_an_epoch_on_push2(tmp_path):
     header = (out / "progress.csv").read_text().splitlines()[0].split(",")
     for col in ("test_success_reach2", "stage_frac_3", "fr_reset_frac"):
         assert col in header
+
+
+def test_push2_is_solvable_within_rhers_60_step_horizon():
+    # `--episode-steps 60`, RHER's horizon for two objects: the scripted pushes still fit
+    env = make_env("Push2", episode_steps=60)
+    assert env.spec.max_episode_steps == 60
+    assert success_rate(env, SCRIPTS["Push2"]()) >= 0.95
