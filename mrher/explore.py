@@ -47,7 +47,7 @@ def choose_subtask(dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray
         if s == main:
             return main
         return s if rng.random() < reach_prob else s + 1
-    if stage % 2 == 0 and rng.random() < reach_prob:
+    if dec.is_reach(stage) and rng.random() < reach_prob:
         return stage  # the reach subtask of object stage // 2
     return stage | 1 if actor == "subtask" else main
 

@@ -352,9 +352,8 @@ class Run:
             last, test_rng.state = test_rng.state, first
             row["test_success_relay"] = self.evaluate(cfg.test_episodes, relay=True)[0]
             test_rng.state = last
-        for j, sub in enumerate(self.dec.subtasks):
-            key = "test_success" if j == self.dec.n_subtasks - 1 else f"test_success_{sub.name}"
-            self.success_history[j].append(row[key])
+        for j in range(self.dec.n_subtasks):
+            self.success_history[j].append(row["test_success" + self._suffix(j)])
         if self.curriculum:
             row["start_stage"] = start_stage
         for k, v in log.items():

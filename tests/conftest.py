@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -14,6 +17,15 @@ TINY = ["--episodes-per-epoch", "2", "--updates-per-episode", "2", "--batch-size
         "--test-episodes", "2", "--subtask-test-episodes", "1", "--hidden", "16",
         "--model-hidden", "16", "--model-warmup-updates", "2", "--model-warmup-batch", "16",
         "--no-progress", "--no-tensorboard"]
+
+
+WALL = ("wall_s", "updates_per_s")  # wall-clock columns, the only ones allowed to differ
+
+
+def rows(run_dir: Path) -> list[dict[str, str]]:
+    """A run's progress.csv rows without the wall-clock columns."""
+    with open(run_dir / "progress.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in WALL} for r in csv.DictReader(f)]
 
 
 def hand_episode(T: int, e: int) -> dict[str, np.ndarray]:

@@ -159,7 +159,7 @@ def test_curriculum_acts_from_the_start_stage_or_the_next(dec):
 
 
 def test_a_curriculum_run_logs_its_start_stage_and_resumes_bit_for_bit(tmp_path):
-    from conftest import TINY
+    from conftest import TINY, rows
     from mrher.cli import main
 
     args = [*TINY, "--algo", "rher", "--env", "Push2", "--episode-steps", "10",
@@ -169,14 +169,6 @@ def test_a_curriculum_run_logs_its_start_stage_and_resumes_bit_for_bit(tmp_path)
     assert main(["train", "--out", str(tmp_path / "b"), *args, "--epochs", "1"]) == 0
     assert main(["train", "--resume", str(tmp_path / "b"), "--epochs", "2"]) == 0
 
-    def rows(d):
-        text = (d / "progress.csv").read_text().splitlines()
-        cols = text[0].split(",")
-        keep = [i for i, c in enumerate(cols) if c not in ("wall_s", "updates_per_s")]
-        return cols, [[r.split(",")[i] for i in keep] for r in text[1:]]
-
-    cols, a = rows(tmp_path / "a")
-    assert rows(tmp_path / "b")[1] == a
+    assert rows(tmp_path / "b") == rows(tmp_path / "a")
     # threshold 0: every subtask counts as solved after epoch 1, so epoch 2 starts at the task
-    lines = (tmp_path / "a" / "progress.csv").read_text().splitlines()[1:]
-    assert [r.split(",")[cols.index("start_stage")] for r in lines] == ["0", "3"]
+    assert [r["start_stage"] for r in rows(tmp_path / "a")] == ["0", "3"]

@@ -15,17 +15,10 @@ import pytest
 import torch
 
 import mrher
-from conftest import TINY
+from conftest import TINY, rows
 from mrher.algos import ALGOS
 from mrher.cli import main
 from mrher.train import Run
-
-WALL = ("wall_s", "updates_per_s")  # wall-clock columns, the only ones allowed to differ
-
-
-def rows(run_dir: Path) -> list[dict[str, str]]:
-    with open(run_dir / "progress.csv", newline="") as f:
-        return [{k: v for k, v in r.items() if k not in WALL} for r in csv.DictReader(f)]
 
 
 def train(out: Path, *extra: str) -> None:
