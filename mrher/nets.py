@@ -110,9 +110,13 @@ class MLP(nn.Sequential):
         self.precision = precision
         self.param_grads = True  # False: backward computes the input's gradient only
         # bf16 copies of the hidden layers' (weight, bias), flat, refreshed by `sync`
+        # the parameter lists, built once: walking the modules at every call costs more than
+        # the kernels of a small layer (the Parameter objects never change; loads copy into them)
+        self._masters = list(self.parameters())
+        self._hidden = [p for m in self.dense()[:-1] for p in (m.weight, m.bias)]
         self.low: list[torch.Tensor] = []
         if precision == "bf16":
-            self.low = [p.detach().to(LOW) for p in self.hidden_params()]
+            self.low = [p.detach().to(LOW) for p in self._hidden]
             self.register_load_state_dict_post_hook(lambda module, _keys: module.sync())
 
     def dense(self) -> list[Dense]:
@@ -120,7 +124,7 @@ class MLP(nn.Sequential):
 
     def hidden_params(self) -> list[nn.Parameter]:
         """The fp32 master weights of the hidden layers, in the order of `low`."""
-        return [p for m in self.dense()[:-1] for p in (m.weight, m.bias)]
+        return list(self._hidden)
 
     def compute_weights(self) -> list[torch.Tensor]:
         """(weight, bias) of every layer, flat, as the forward pass multiplies by them."""
@@ -132,8 +136,7 @@ class MLP(nn.Sequential):
         if not self.low:
             return super().forward(x)
         if torch.is_grad_enabled():
-            params = self.parameters() if self.param_grads else (
-                p.detach() for p in self.parameters())
+            params = self._masters if self.param_grads else [p.detach() for p in self._masters]
             return _LowPrecisionMLP.apply(x, self, *params)
         n = x.shape[0]
         rows = n if n <= ROW_BUCKET else -(-n // ROW_BUCKET) * ROW_BUCKET
@@ -148,7 +151,7 @@ class MLP(nn.Sequential):
     def sync(self) -> None:
         """Refresh the bf16 copies from the fp32 masters."""
         if self.low:
-            torch._foreach_copy_(self.low, self.hidden_params())
+            torch._foreach_copy_(self.low, self._hidden)
 
 
 def mlp(inp: int, out: int, hidden: int, layers: int, precision: str = "fp32") -> MLP:

@@ -16,6 +16,10 @@
   at all. Also the share of FR goals that differ from phi(s_k), the rollout's real start,
   and the positive-reward share of FR's goals against HER future's on the same transitions.
   For every subtask: on the reach subtask phi is the gripper, which moves centimetres a step.
+- The relay (several objects): on the test episodes, acted as `test_success_relay` acts them
+  (each step by the manipulate subtask of the object worked on) and with the reach subtasks
+  acting in the reach stages (the guides SGES mixes in, without noise), which objects get
+  placed, when, whether they stay placed, and whether the gripper then reaches the next one.
 - Training episodes (decomposed runs), from the replay buffer: how often each object ends
   off the table and when it leaves it, how often and when the gripper reached it (the stage
   check's distance), and how close it came to its goal.
@@ -31,7 +35,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mrher.episode import Episode
+from mrher.episode import Episode, run_lockstep
+from mrher.explore import test_actions
 from mrher.relabel import Foresight, Future, future_index, reset_goals, virtual_goals
 from mrher.train import Run
 
@@ -82,6 +87,54 @@ def guide_policy(run: Run, n: int) -> str:
             f"{np.median(final):.3f} m, closest median {np.median(closest):.3f} m, object "
             f"moved median {np.median(moved):.3f} m (off the table, > 0.3 m, in "
             f"{np.mean(moved > 0.3):.0%})")
+
+
+def relay_episodes(run: Run, guided: bool) -> list[Episode]:
+    """The test episodes (the task test's own, the test RNG left as it was), each step acted
+    by the manipulate subtask of the object worked on or, with `guided`, by the subtask of
+    the stage (the reach subtask of that object before the gripper reaches it)."""
+    dec, agent = run.dec, run.agent
+
+    def act(obs: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        stage = dec.stage(obs, desired)
+        acting = stage if guided else stage | 1
+        out = np.empty((len(obs), run.act_dim), np.float32)
+        for j in np.unique(acting):  # one batched call per subtask
+            rows = acting == j
+            out[rows] = test_actions(agent, dec, obs[rows], desired[rows], int(j))
+        return out
+
+    rng = run.test_env.unwrapped.np_random.bit_generator
+    state = rng.state
+    pool = [run.make_env() for _ in range(run.cfg.test_episodes)]
+    eps = run_lockstep(run.test_env, pool, act)
+    rng.state = state
+    return eps
+
+
+def relay(run: Run, guided: bool) -> str:
+    """Per object, over the relay's test episodes: the share in which the gripper reached it
+    (the stage check's distance) and in which it got placed (within the task's threshold of
+    its goal), the median step of its first placement, and the share still placed at the end;
+    with the task's success."""
+    dec = run.dec
+    eps = relay_episodes(run, guided)
+    obs = np.stack([e.obs for e in eps])  # (E, T+1, obs_dim)
+    goal = np.broadcast_to(np.stack([e.last["desired_goal"] for e in eps])[:, None],
+                           (*obs.shape[:2], eps[0].last["desired_goal"].shape[0]))
+    thr = dec.subtasks[-1].threshold
+    parts = []
+    for i, o in enumerate(dec.objects):
+        near = np.linalg.norm(obs[..., dec.gripper] - obs[..., o], axis=-1) < dec.stage_threshold
+        placed = np.linalg.norm(obs[..., o] - goal[..., 3 * i: 3 * i + 3], axis=-1) <= thr
+        first = placed.argmax(1)[placed.any(1)]
+        step = f"{np.median(first):.0f}" if len(first) else "-"
+        parts.append(f"object {i + 1}: reached {near.any(1).mean():.0%}, placed "
+                     f"{placed.any(1).mean():.0%} (first at step {step}, median), placed at the "
+                     f"end {placed[:, -1].mean():.0%}")
+    stages = np.bincount(dec.stage(obs, goal).ravel(), minlength=dec.n_stages) / obs[..., 0].size
+    return (f"success {np.mean([e.success for e in eps]):.2f}; " + "; ".join(parts)
+            + "; steps per stage " + ", ".join(f"{f:.0%}" for f in stages))
 
 
 def training_episodes(run: Run, last: int = 500) -> str:
@@ -155,6 +208,9 @@ def main() -> None:
         if run.dec.n_subtasks > 1:
             print(f"  guide policy: {guide_policy(run, args.episodes)}")
             print(f"  training episodes: {training_episodes(run)}")
+        if len(run.dec.objects) > 1:
+            print(f"  relay (manipulate subtasks act): {relay(run, guided=False)}")
+            print(f"  relay (reach subtasks act in the reach stages): {relay(run, guided=True)}")
         if isinstance(run.relabeler, Foresight):
             for j, sub in enumerate(run.dec.subtasks):
                 print(f"  foresight relabeling, subtask {sub.name}: {foresight(run, j)}")
