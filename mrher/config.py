@@ -96,10 +96,22 @@ class Config:
     s = max(stage, start stage), s's policy with probability `sges_reach_prob`, else the next
     subtask's (see `mrher.explore`)."""
     curriculum_window: int = 10
-    """sges_actor=curriculum: epochs over which each subtask's test success is averaged."""
+    """Epochs over which each subtask's test success is averaged, for the curriculum
+    (sges_actor=curriculum) and for `explore_decay`."""
     curriculum_threshold: float = 0.8
     """sges_actor=curriculum: the start stage is the last subtask whose averaged test success
     reaches this."""
+    explore_decay: bool = False
+    """Scale the action noise and the random-action rate by 1 - the acting subtask's test
+    success averaged over the last `curriculum_window` epochs (RHER's multi-object code)."""
+    random_guides: bool = False
+    """Random actions may replace the reach guides' actions too (RHER's multi-object code; its
+    one-object code, and so the default, never replaces a guide's action)."""
+    reach_test: str = "reached"
+    """When a reach subtask's test episode succeeds: reached = its own reward at the last step
+    (the gripper at the object, every other object held); moved = RHER's multi-object test,
+    that or the object has moved more than 1 cm from where it started while the objects
+    before it are placed. The curriculum's start stage is computed from these tests."""
     # --- dynamics models (MHER, MRHER) -----------------------------------------------------
     model_ensemble: int = 3
     """Members of the delta-state ensemble; predictions use the ensemble mean."""
@@ -261,6 +273,7 @@ DOMAINS: dict[str, tuple] = {
     "precision": ("fp32", "bf16"),
     "gcsl_norm": ("mher", "relabeled"),
     "sges_actor": ("subtask", "task", "curriculum"),
+    "reach_test": ("reached", "moved"),
 }
 
 

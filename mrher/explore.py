@@ -54,17 +54,29 @@ def choose_subtask(dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray
 
 def explore_action(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray,
                    rng: np.random.Generator, noise_eps: float, random_eps: float,
-                   reach_prob: float, actor: str = "subtask",
-                   start: int = 0) -> tuple[np.ndarray, int]:
-    """A training action (act_dim,) for one observation, and the subtask that chose it."""
+                   reach_prob: float, actor: str = "subtask", start: int = 0,
+                   scale: np.ndarray | None = None,
+                   random_guides: bool = False) -> tuple[np.ndarray, int]:
+    """A training action (act_dim,) for one observation, and the subtask that chose it.
+
+    `scale[j]` multiplies the noise and the random-action rate when subtask j acts
+    (`Config.explore_decay`); `random_guides` lets random actions replace a reach guide's."""
     j = choose_subtask(dec, obs, desired_goal, reach_prob, rng, actor, start)
+    if scale is not None:
+        noise_eps, random_eps = noise_eps * scale[j], random_eps * scale[j]
     goal = dec.subtasks[j].goal(obs, desired_goal)
     a = agent.act(obs[None], goal[None], j)[0]
     a = np.clip(a + noise_eps * rng.standard_normal(a.shape), -1.0, 1.0)
-    # the reach branch is a guide, never replaced by random actions (RHER)
-    if not dec.is_reach(j) and rng.random() < random_eps:
+    # the reach branch is a guide, not replaced by random actions in RHER's one-object code
+    if (random_guides or not dec.is_reach(j)) and rng.random() < random_eps:
         a = rng.uniform(-1.0, 1.0, a.shape)
     return a.astype(np.float32), j
+
+
+def explore_scale(success: list[list[float]], window: int) -> np.ndarray:
+    """RHER's multi-object exploration decay: 1 - each subtask's test success averaged over
+    its last `window` epochs (1 before its first test). `success[j]` as for `start_stage`."""
+    return np.array([1.0 - float(np.mean(s[-window:])) if s else 1.0 for s in success])
 
 
 def test_action(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray,

@@ -46,6 +46,10 @@ class Subtask:
     threshold: float
 
 
+# RHER's multi-object reach test: an object moved this far (m) has been touched
+MOVED = 0.01
+
+
 @dataclass(frozen=True)
 class Decomposition:
     """Ordered subtasks (the last one is the task itself) and the stage check of eq. 4.2.
@@ -101,6 +105,26 @@ class Decomposition:
     def reached(self, obs: np.ndarray, desired_goal: np.ndarray | None = None) -> np.ndarray:
         """True where the gripper has reached the object being worked on: the SGES switch."""
         return self.stage(obs, desired_goal) % 2 == 1
+
+    def test_success(self, j: int, first: np.ndarray, last: np.ndarray,
+                     desired_goal: np.ndarray, reach_test: str = "reached") -> np.ndarray:
+        """Whether test episodes of subtask j's policy succeeded, from each episode's first and
+        last observations (E, obs_dim) and its desired goal (E, goal_dim) -> (E,) bool.
+
+        Subtask j's own reward at the last step is 0; with `reach_test="moved"` a reach
+        subtask also succeeds when its object has moved more than `MOVED` from where it
+        started while the objects before it are placed (subtask j-1's reward is 0): RHER's
+        multi-object test, which counts a touched object as reached."""
+        def solved(k: int) -> np.ndarray:
+            sub = self.subtasks[k]
+            return sub.reward(sub.achieved(last), sub.goal(last, desired_goal)) == 0
+
+        ok = solved(j)
+        if reach_test == "moved" and self.is_reach(j):
+            o = self.objects[j // 2]
+            moved = np.linalg.norm(last[..., o] - first[..., o], axis=-1) > MOVED
+            ok |= (moved & solved(j - 1)) if j > 0 else moved
+        return ok
 
     def is_reach(self, j: int) -> bool:
         """Whether subtask j reaches an object (an SGES guide): the even indices of a

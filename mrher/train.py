@@ -25,7 +25,8 @@ from mrher.ddpg import DDPG
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
 from mrher.episode import Episode, run_lockstep
-from mrher.explore import explore_action, relay_actions, start_stage, test_actions
+from mrher.explore import (explore_action, explore_scale, relay_actions, start_stage,
+                           test_actions)
 from mrher.logger import EpochLogger
 from mrher.relabel import episode_goals, sample_batch
 
@@ -160,12 +161,14 @@ class Run:
         stages = np.zeros(dec.n_stages)
         info: dict = {}
         start = self.start_stage()
+        scale = (explore_scale(self.success_history, cfg.curriculum_window)
+                 if cfg.explore_decay else None)
         for t in range(self.T):
             obs[t], g[t] = od["observation"], od["desired_goal"]
             stages[dec.stage(obs[t], g[t])] += 1
             acts[t], _ = explore_action(self.agent, dec, obs[t], g[t], self.rng, cfg.noise_eps,
                                         cfg.random_eps, cfg.sges_reach_prob, cfg.sges_actor,
-                                        start)
+                                        start, scale, cfg.random_guides)
             od, _, _, _, info = self.env.step(acts[t])
         obs[self.T] = od["observation"]
         self.env_steps += self.T
@@ -230,7 +233,6 @@ class Run:
         env, with the episodes and numbers that running them one after another would give
         (`run_lockstep`, `DDPG.act_rows`)."""
         dec = self.dec
-        sub = dec.subtasks[-1 if j is None else j]
         while len(self._test_pool) < episodes:
             self._test_pool.append(self.make_env())
         act = (partial(relay_actions, self.agent, dec) if relay
@@ -238,10 +240,13 @@ class Run:
         eps = run_lockstep(self.test_env, self._test_pool[:episodes], act)
         if j is None:
             wins = sum(e.success for e in eps)
-        else:  # the subtask's own success at the end of the episode
-            wins = sum(float(sub.reward(sub.achieved(e.last["observation"]),
-                                        sub.goal(e.last["observation"],
-                                                 e.last["desired_goal"])) == 0) for e in eps)
+        elif eps:  # the subtask's own success at the end of the episode (`reach_test`)
+            wins = int(dec.test_success(
+                j, np.stack([e.obs[0] for e in eps]),
+                np.stack([e.last["observation"] for e in eps]),
+                np.stack([e.last["desired_goal"] for e in eps]), self.cfg.reach_test).sum())
+        else:
+            wins = 0
         return wins / max(episodes, 1), eps
 
     # --- the loop -------------------------------------------------------------------------

@@ -158,13 +158,15 @@ def test_curriculum_acts_from_the_start_stage_or_the_next(dec):
     assert set(picks(obs(P2, G1, P2), 0, 200)) == {3}
 
 
-def test_a_curriculum_run_logs_its_start_stage_and_resumes_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("rher_multi", [[], ["--explore-decay", "--random-guides",
+                                               "--reach-test", "moved"]])
+def test_a_curriculum_run_logs_its_start_stage_and_resumes_bit_for_bit(tmp_path, rher_multi):
     from conftest import TINY, rows
     from mrher.cli import main
 
     args = [*TINY, "--algo", "rher", "--env", "Push2", "--episode-steps", "10",
             "--sges-actor", "curriculum", "--curriculum-window", "1",
-            "--curriculum-threshold", "0.0"]
+            "--curriculum-threshold", "0.0", *rher_multi]
     assert main(["train", "--out", str(tmp_path / "a"), *args, "--epochs", "2"]) == 0
     assert main(["train", "--out", str(tmp_path / "b"), *args, "--epochs", "1"]) == 0
     assert main(["train", "--resume", str(tmp_path / "b"), "--epochs", "2"]) == 0
@@ -172,3 +174,56 @@ def test_a_curriculum_run_logs_its_start_stage_and_resumes_bit_for_bit(tmp_path)
     assert rows(tmp_path / "b") == rows(tmp_path / "a")
     # threshold 0: every subtask counts as solved after epoch 1, so epoch 2 starts at the task
     assert [r["start_stage"] for r in rows(tmp_path / "a")] == ["0", "3"]
+
+
+def test_reach_test_moved_counts_a_touched_object_as_reached(dec):
+    # per episode: first observation, last observation
+    episodes = [
+        (obs(FAR, P1, P2), obs(P1, P1, P2)),                   # gripper at cube 1: reached
+        (obs(FAR, P1, P2), obs(FAR, P1 + 0.02, P2)),            # cube 1 pushed 2 cm, left
+        (obs(FAR, P1, P2), obs(FAR, P1 + 0.005, P2)),           # cube 1 moved 5 mm only
+    ]
+    first, last = (np.stack(x) for x in zip(*episodes, strict=True))
+    goal = np.tile(GOAL, (len(episodes), 1))
+    assert dec.test_success(0, first, last, goal).tolist() == [True, False, False]
+    assert dec.test_success(0, first, last, goal, "moved").tolist() == [True, True, False]
+    # reach cube 2: a touched cube 2 counts only with cube 1 placed (place1's reward 0)
+    episodes = [
+        (obs(FAR, P1, P2), obs(FAR, G1, P2 + 0.02)),            # cube 1 placed, cube 2 moved
+        (obs(FAR, P1, P2), obs(FAR, P1, P2 + 0.02)),            # cube 2 moved, cube 1 not placed
+        (obs(FAR, P1, P2), obs(P2, G1, P2)),                    # cube 1 placed, gripper at cube 2
+    ]
+    first, last = (np.stack(x) for x in zip(*episodes, strict=True))
+    assert dec.test_success(2, first, last, goal).tolist() == [False, False, True]
+    assert dec.test_success(2, first, last, goal, "moved").tolist() == [True, False, True]
+    # manipulate subtasks: their own reward, whatever the rule
+    assert dec.test_success(1, first, last, goal, "moved").tolist() == [True, False, True]
+
+
+def test_exploration_decay_scales_noise_and_random_actions_by_the_acting_subtasks_success(dec):
+    from mrher.explore import explore_action, explore_scale
+
+    np.testing.assert_allclose(explore_scale([[], [1.0, 0.0, 0.5], [1.0], [0.2]], 2),
+                               [1.0, 0.75, 0.0, 0.8])
+
+    class Zero:
+        def act(self, o, g, j):
+            return np.zeros((len(o), 4), np.float32)
+
+    rng = np.random.default_rng(0)
+    o = obs(FAR, P1, P2)  # reach stage of cube 1: reach1 (a guide) or place1 acts
+
+    def actions(scale, random_guides, n=400):
+        return [explore_action(Zero(), dec, o, GOAL, rng, 0.2, 1.0, 0.5, "subtask", 0,
+                               scale, random_guides) for _ in range(n)]
+
+    # a solved acting subtask (scale 0): its own action, no noise, never random
+    for a, _ in actions(np.zeros(4), True):
+        np.testing.assert_array_equal(a, 0.0)
+    # random rate 1: every manipulate action is random; a guide's only with random_guides
+    for guides in (False, True):
+        acts = actions(None, guides)
+        guide = [np.abs(a).max() for a, j in acts if j == 0]
+        place = [np.abs(a).max() for a, j in acts if j == 1]
+        assert guide and place and min(place) > 0.0
+        assert (np.mean(np.array(guide) > 0.7) > 0.5) == guides  # uniform in [-1, 1] or noise
