@@ -25,8 +25,7 @@ from mrher.ddpg import DDPG
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
 from mrher.episode import Episode, run_lockstep
-from mrher.explore import (explore_action, explore_scale, relay_actions, start_stage,
-                           test_actions)
+from mrher.explore import explore_action, explore_scale, relay_actions, start_stage, test_actions
 from mrher.logger import EpochLogger
 from mrher.relabel import episode_goals, sample_batch
 
