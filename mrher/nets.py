@@ -109,11 +109,11 @@ class MLP(nn.Sequential):
         super().__init__(*mods)
         self.precision = precision
         self.param_grads = True  # False: backward computes the input's gradient only
-        # bf16 copies of the hidden layers' (weight, bias), flat, refreshed by `sync`
-        # the parameter lists, built once: walking the modules at every call costs more than
-        # the kernels of a small layer (the Parameter objects never change; loads copy into them)
+        # the parameter lists, built once rather than by walking the modules at every call
+        # (the Parameter objects never change: loads copy into them)
         self._masters = list(self.parameters())
         self._hidden = [p for m in self.dense()[:-1] for p in (m.weight, m.bias)]
+        # bf16 copies of the hidden layers' (weight, bias), flat, refreshed by `sync`
         self.low: list[torch.Tensor] = []
         if precision == "bf16":
             self.low = [p.detach().to(LOW) for p in self._hidden]
