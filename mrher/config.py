@@ -101,6 +101,10 @@ class Config:
     curriculum_threshold: float = 0.8
     """sges_actor=curriculum: the start stage is the last subtask whose averaged test success
     reaches this."""
+    curriculum_train_all: bool = True
+    """sges_actor=curriculum: update every subtask at every iteration; False updates only the
+    subtasks from the start stage on, as RHER's multi-object code (solved earlier subtasks
+    are no longer trained)."""
     explore_decay: bool = False
     """Scale the action noise and the random-action rate by 1 - the acting subtask's test
     success averaged over the last `curriculum_window` epochs (RHER's multi-object code)."""

@@ -200,13 +200,16 @@ class Run:
         obs, acts, obs2 = self.buffer.transitions(ep, t)
         return [self.model.train_step(obs, acts, obs2, self.rng) for _ in range(updates)]
 
-    def update(self, log: dict[str, list[float]]) -> None:
-        """N_batch iterations; each updates every subtask once (paper Algorithm 1)."""
+    def update(self, log: dict[str, list[float]]) -> int:
+        """N_batch iterations; each updates every subtask once (paper Algorithm 1), or, with
+        the curriculum and `curriculum_train_all` off, the subtasks from the start stage on.
+        Returns the number of subtask updates made."""
         cfg = self.cfg
         extras = registry.extras(cfg)
         real = cfg.batch_size - sum(e.reserve(cfg) for e in extras)
+        first = 0 if cfg.curriculum_train_all else self.start_stage()
         for _ in range(cfg.updates_per_episode):
-            for j in range(self.dec.n_subtasks):
+            for j in range(first, self.dec.n_subtasks):
                 ep, t = self.buffer.sample_index(self.rng, real)
                 self.seen = {e.name: e.before_model(self, ep, t) for e in extras
                              if e.before_model is not None}
@@ -221,6 +224,7 @@ class Run:
                 for k, v in (*info.items(), *batch.stats.items()):
                     log[k + suffix].append(v)
         self.agent.update_targets()
+        return cfg.updates_per_episode * (self.dec.n_subtasks - first)
 
     # --- evaluation -----------------------------------------------------------------------
     def evaluate(self, episodes: int, j: int | None = None,
@@ -341,9 +345,8 @@ class Run:
                 e, t = self.buffer.sample_index(self.rng, cfg.model_warmup_batch)
                 self.train_models(e, t, cfg.model_warmup_updates)
             u0 = time.perf_counter()
-            self.update(log)
+            n_updates += self.update(log)
             update_s += time.perf_counter() - u0
-            n_updates += cfg.updates_per_episode * self.dec.n_subtasks
             bar.update(1)
         self.epoch += 1
         row: dict[str, float] = {"epoch": self.epoch, "env_steps": self.env_steps}

@@ -227,3 +227,18 @@ def test_exploration_decay_scales_noise_and_random_actions_by_the_acting_subtask
         place = [np.abs(a).max() for a, j in acts if j == 1]
         assert guide and place and min(place) > 0.0
         assert (np.mean(np.array(guide) > 0.7) > 0.5) == guides  # uniform in [-1, 1] or noise
+
+
+def test_without_train_all_the_curriculum_stops_training_solved_subtasks(tmp_path):
+    from conftest import TINY, rows
+    from mrher.cli import main
+
+    args = [*TINY, "--algo", "rher", "--env", "Push2", "--episode-steps", "10",
+            "--sges-actor", "curriculum", "--curriculum-window", "1",
+            "--curriculum-threshold", "0.0", "--no-curriculum-train-all", "--epochs", "2"]
+    assert main(["train", "--out", str(tmp_path / "a"), *args]) == 0
+    first, second = rows(tmp_path / "a")
+    # epoch 1 starts at stage 0 and trains all four subtasks; epoch 2 starts at the task
+    for sub in ("reach1", "place1", "reach2"):
+        assert first[f"critic_loss_{sub}"] != "nan" and second[f"critic_loss_{sub}"] == "nan"
+    assert second["start_stage"] == "3" and second["critic_loss"] != "nan"
