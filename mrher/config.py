@@ -47,7 +47,16 @@ class Config:
     """Test trajectories per non-final subtask, acting with that subtask's policy (RHER logs)."""
     buffer_size: int = 1_000_000
     """Replay capacity in transitions (FIFO over whole episodes)."""
-    # --- DDPG ------------------------------------------------------------------------------
+    # --- the learner (DDPG, or TD3) --------------------------------------------------------
+    learner: str = "ddpg"
+    """ddpg (the paper's) | td3: twin critics, target policy smoothing, delayed actor updates
+    (RHER's multi-object code; mrher/td3.py)."""
+    policy_delay: int = 2
+    """learner=td3: the actor steps on every policy_delay-th update of each subtask."""
+    target_noise: float = 0.2
+    """learner=td3: std of the Gaussian noise on the target actor's actions."""
+    target_noise_clip: float = 0.5
+    """learner=td3: that noise is clipped to +-target_noise_clip."""
     hidden: int = 256
     """Hidden units per layer of actor and critic."""
     layers: int = 3
@@ -260,7 +269,7 @@ DOMAINS: dict[str, tuple] = {
     **{n: ("int", 1, math.inf, False, True) for n in (
         "episodes_per_epoch", "updates_per_episode", "batch_size", "buffer_size", "hidden",
         "layers", "model_ensemble", "model_hidden", "model_layers", "model_warmup_batch",
-        "rollout_steps", "mbr_steps", "imagine_steps", "curriculum_window")},
+        "rollout_steps", "mbr_steps", "imagine_steps", "curriculum_window", "policy_delay")},
     **{n: ("int", 0, math.inf, False, True) for n in (
         "test_episodes", "subtask_test_episodes", "model_updates_per_batch",
         "model_warmup_updates")},
@@ -270,9 +279,10 @@ DOMAINS: dict[str, tuple] = {
     **{n: _UNIT for n in ("polyak", "random_eps", "relabel_ratio", "sges_reach_prob",
                           "imagine_ratio", "curriculum_threshold")},
     **{n: _NONNEG for n in ("action_l2", "noise_eps", "rollout_noise", "gcsl_alpha",
-                            "curiosity_scale", "stage_threshold")},
+                            "curiosity_scale", "stage_threshold", "target_noise",
+                            "target_noise_clip")},
     "fr_reset_threshold": ("float", -math.inf, math.inf, True, True),  # < 0: never reset
-    # relabel: the names in mrher.registry.RELABELERS
+    # relabel, learner: the names in mrher.registry.RELABELERS and LEARNERS
     "goal_encoding": ("slot", "onehot"),
     "precision": ("fp32", "bf16"),
     "gcsl_norm": ("mher", "relabeled"),
@@ -290,6 +300,10 @@ def validate(cfg: Config) -> None:
             from mrher.registry import relabeler_names
 
             dom = relabeler_names()
+        elif name == "learner":
+            from mrher.registry import learner_names
+
+            dom = learner_names()
         if f.type.startswith("bool"):
             if not isinstance(value, bool):
                 raise ConfigError(f"{flag(name)} {value!r}: must be true or false")

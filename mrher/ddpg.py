@@ -21,6 +21,7 @@ from mrher.buffer import Batch
 from mrher.config import Config
 from mrher.nets import FusedAdam, mlp
 from mrher.normalizer import Normalizer
+from mrher.registry import register_learner
 
 
 class Actor(nn.Module):
@@ -67,6 +68,7 @@ class DDPG:
             inp = obs_dim + goal_dim + (n_subtasks if n_subtasks > 1 else 0)
         else:
             raise ValueError(f"unknown goal_encoding {cfg.goal_encoding!r}; valid: slot, onehot")
+        self.inp = inp  # the networks' input width (the critic adds the action)
         self.o_norm = Normalizer(obs_dim, cfg.norm_eps, cfg.norm_clip)
         self.g_norms = [Normalizer(goal_dim, cfg.norm_eps, cfg.norm_clip)
                         for _ in range(n_subtasks)]
@@ -125,21 +127,38 @@ class DDPG:
     # --- learning -------------------------------------------------------------------------
     def update(self, batch: Batch, j: int) -> dict[str, float]:
         """One critic and one actor step on a relabeled batch of subtask j."""
-        cfg = self.cfg
+        x, x2, a, r = self.inputs(batch, j)
+        with torch.no_grad():
+            y = self.target(x2, r)
+        critic_loss, q = self.critic_step(x, a, y)
+        actor_loss = self.actor_step(x, a, batch)
+        return {"critic_loss": critic_loss, "actor_loss": actor_loss, "mean_q": q}
+
+    def inputs(self, batch: Batch, j: int) -> tuple[torch.Tensor, ...]:
+        """The network inputs at t and t+1, the actions and the rewards (B, 1) of a batch."""
         x = self.encode(batch.obs, batch.goal, j)
         x2 = self.encode(batch.obs2, batch.goal2, j)
-        a = torch.from_numpy(batch.actions)
-        r = torch.from_numpy(batch.reward).unsqueeze(1)
-        with torch.no_grad():
-            q2 = self.critic_target(x2, self.actor_target(x2))
-            # Fetch episodes only truncate: no done mask; returns lie in [-1/(1-gamma), 0]
-            y = (r + cfg.gamma * q2).clamp_(-self.clip_return, 0.0)
+        return x, x2, torch.from_numpy(batch.actions), torch.from_numpy(batch.reward).unsqueeze(1)
+
+    def target(self, x2: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
+        """The critic's regression target (B, 1)."""
+        q2 = self.critic_target(x2, self.actor_target(x2))
+        # Fetch episodes only truncate: no done mask; returns lie in [-1/(1-gamma), 0]
+        return (r + self.cfg.gamma * q2).clamp_(-self.clip_return, 0.0)
+
+    def critic_step(self, x: torch.Tensor, a: torch.Tensor,
+                    y: torch.Tensor) -> tuple[float, float]:
+        """One step on the squared TD error; returns the loss and the mean Q."""
         q = self.critic(x, a)
         critic_loss = (q - y).pow(2).mean()
         self.critic_opt.zero_grad()
         critic_loss.backward()
         self.critic_opt.step()
+        return critic_loss.item(), q.mean().item()
 
+    def actor_step(self, x: torch.Tensor, a: torch.Tensor, batch: Batch) -> float:
+        """One step on -Q(s, pi(s)) + the action penalty (+ MHER's GCSL term); returns the loss."""
+        cfg = self.cfg
         pi = self.actor(x)
         # the actor's loss needs no critic weight gradients: fp32 autograd skips them through
         # `backward(inputs=...)`, the bf16 backward is told here
@@ -160,8 +179,7 @@ class DDPG:
         # gradients for the actor only: autograd then skips the critic's weight gradients
         actor_loss.backward(inputs=self._actor_params)
         self.actor_opt.step()
-        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
-                "mean_q": q.mean().item()}
+        return actor_loss.item()
 
     @torch.no_grad()
     def update_targets(self) -> None:
@@ -170,6 +188,10 @@ class DDPG:
         for net, tgt in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
             torch._foreach_lerp_(list(tgt.parameters()), list(net.parameters()), 1.0 - tau)
             tgt.net.sync()
+
+    def networks(self) -> dict[str, nn.Module]:
+        """The trained networks by name (what `Run.check_finite` checks)."""
+        return {"actor": self.actor, "critic": self.critic}
 
     # --- checkpointing --------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -189,3 +211,6 @@ class DDPG:
         self.o_norm.load_state_dict(state["o_norm"])
         for n, s in zip(self.g_norms, state["g_norms"], strict=True):
             n.load_state_dict(s)
+
+
+register_learner("ddpg", DDPG)

@@ -1,10 +1,13 @@
-"""The components an algorithm composes, registered by name: relabelers and batch extras.
+"""The components an algorithm composes, registered by name: learners, relabelers and batch
+extras.
 
-A relabeler (mrher/relabel.py) gives transitions new goals; a batch extra (mrher/imagine.py)
-changes a relabeled minibatch before the learner sees it (IHER's curiosity bonus, its
-imaginary transitions). A new one is one class and one `register_*` call: the config accepts
-its name, the run builds it, knows whether it needs the dynamics models, and writes the
-statistics it returns to progress.csv, one column each, from the names registered here.
+A learner (mrher/ddpg.py, mrher/td3.py) owns the networks, their update and their checkpoint
+state; a relabeler (mrher/relabel.py) gives transitions new goals; a batch extra
+(mrher/imagine.py) changes a relabeled minibatch before the learner sees it (IHER's curiosity
+bonus, its imaginary transitions). A new one is one class and one `register_*` call: the
+config accepts its name, the run builds it, knows whether it needs the dynamics models, and
+writes the statistics it returns to progress.csv, one column each, from the names registered
+here.
 
     register_relabeler("mine", lambda cfg, dec, policy, model: Mine(dec), stats=("my_frac",))
 """
@@ -45,8 +48,13 @@ class Extra:
     before_model: Callable[[Run, Any, Any], Any] | None = None
 
 
+LEARNERS: dict[str, Callable[..., Any]] = {}  # (cfg, obs_dim, goal_dim, act_dim, M) -> learner
 RELABELERS: dict[str, Relabeling] = {}
 EXTRAS: dict[str, Extra] = {}  # applied in registration order
+
+
+def register_learner(name: str, build: Callable[..., Any]) -> None:
+    LEARNERS[name] = build
 
 
 def register_relabeler(name: str, build: Callable[..., Any], uses_model: bool = False,
@@ -67,8 +75,20 @@ def register_extra(name: str, enabled: Callable[[Config], bool],
 def _load() -> None:
     """Import the modules that register the built-in components (they import torch, so not
     at `import mrher.config`)."""
+    import mrher.ddpg  # noqa: F401
     import mrher.imagine  # noqa: F401
     import mrher.relabel  # noqa: F401
+    import mrher.td3  # noqa: F401
+
+
+def learner(name: str) -> Callable[..., Any]:
+    _load()
+    return LEARNERS[name]
+
+
+def learner_names() -> tuple[str, ...]:
+    _load()
+    return tuple(LEARNERS)
 
 
 def relabeling(name: str) -> Relabeling:

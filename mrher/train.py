@@ -21,7 +21,6 @@ from tqdm import tqdm
 from mrher import checkpoint, provenance, registry
 from mrher.buffer import EpisodeBuffer
 from mrher.config import RESUME_FREE_FIELDS, Config, ConfigError, Diverged
-from mrher.ddpg import DDPG
 from mrher.dynamics import DynamicsEnsemble
 from mrher.envs import decomposition_for, get_spec, make_env
 from mrher.episode import Episode, run_lockstep
@@ -55,7 +54,8 @@ class Run:
         M = self.dec.n_subtasks
         self.buffer = EpisodeBuffer(cfg.buffer_size, self.T, self.obs_dim, self.goal_dim,
                                     self.act_dim)
-        self.agent = DDPG(cfg, self.obs_dim, self.goal_dim, self.act_dim, M)
+        self.agent = registry.learner(cfg.learner)(cfg, self.obs_dim, self.goal_dim,
+                                                   self.act_dim, M)
         self.model = None
         if registry.uses_model(cfg):
             self.model = DynamicsEnsemble(self.obs_dim, self.act_dim, cfg.model_ensemble,
@@ -320,7 +320,7 @@ class Run:
             if k in guarded and not np.isfinite(v):
                 raise Diverged(f"run diverged at epoch {self.epoch}: {k} is {v}; the last "
                                f"checkpoint (epoch {self.epoch - 1}) is kept")
-        nets = {"actor": self.agent.actor, "critic": self.agent.critic}
+        nets = self.agent.networks()
         if self.model is not None:
             nets["dynamics model"] = self.model.models
         for name, net in nets.items():
