@@ -279,3 +279,21 @@ def test_figure_band_is_a_bootstrap_at_5_seeds_and_the_range_below():
     _, lo2, hi2 = band(two)
     np.testing.assert_array_equal(lo2, success[:2].min(0))
     np.testing.assert_array_equal(hi2, success[:2].max(0))
+
+
+def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
+    import json
+
+    from conftest import TINY
+
+    jobs = specs.spec("push2-rher-code")
+    assert [j.label for j in jobs] == ["investigations/push2-rher-code/ddpg",
+                                       "investigations/push2-rher-code/td3"]
+    for job in jobs:  # each job's own flags, one tiny epoch
+        argv = job.argv(tmp_path) + [*TINY, "--epochs", "1", "--episode-steps", "10"]
+        assert main(argv) == 0
+        cfg = json.loads((job.run_dir(tmp_path) / "config.json").read_text())
+        assert (cfg["sges_actor"], cfg["reach_test"], cfg["explore_decay"],
+                cfg["random_guides"], cfg["curriculum_train_all"]) == (
+            "curriculum", "moved", True, True, False)
+        assert cfg["learner"] == ("td3" if job.label.endswith("td3") else "ddpg")

@@ -94,6 +94,18 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
         return (_grid(("rher", "mrher"), ("Push2", "Stack2"), two)
                 + _grid(("her",), ("Push2",), one)
                 + _grid(("her",), ("Stack2",), one, (("epochs", "50"),)))
+    if name == "push2-rher-code":
+        # Push2 with what RHER's multi-object code does besides its curriculum (the start-stage
+        # SGES, 60-step episodes, its reach test, decaying exploration that also covers the
+        # guides, no updates of solved subtasks) at its 1.2M-step budget, on DDPG and on TD3
+        # (docs/investigations/README.md, "Push2")
+        rher_code = (("episode_steps", "60"), ("epochs", "400"), ("sges_actor", "curriculum"),
+                     ("reach_test", "moved"), ("explore_decay", None), ("random_guides", None),
+                     ("no_curriculum_train_all", None))
+        base = "investigations/push2-rher-code/"
+        return [Job(base + lab, "rher", "Push2", s, rher_code + extra)
+                for lab, extra in (("ddpg", ()), ("td3", (("learner", "td3"),)))
+                for s in seeds[:1]]
     if name == "iher-screen":
         # IHER's curiosity with the error measured before the models' update: at scale 0.05
         # with a quarter of each batch imagined (the reading before the screen), at 1.0, and
@@ -116,4 +128,5 @@ def control(envs, seeds) -> list[Job]:
 
 # fr-reset sweep: label tag -> --fr-reset-threshold (negative: never reset)
 FR_RESET = {"noreset": "-1", "reset5mm": "0.005"}
-SPECS = ("smoke", "table1", "control", "fig3", "fig4", "fig5", "fr-reset", "multi", "iher-screen")
+SPECS = ("smoke", "table1", "control", "fig3", "fig4", "fig5", "fr-reset", "multi", "iher-screen",
+         "push2-rher-code")
