@@ -282,8 +282,6 @@ def test_figure_band_is_a_bootstrap_at_5_seeds_and_the_range_below():
 
 
 def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
-    import json
-
     from conftest import TINY
 
     jobs = specs.spec("push2-rher-code")
