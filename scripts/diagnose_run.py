@@ -20,9 +20,9 @@
   (each step by the manipulate subtask of the object worked on) and with the reach subtasks
   acting in the reach stages (the guides SGES mixes in, without noise), which objects get
   placed, when, whether they stay placed, and whether the gripper then reaches the next one.
-- Training episodes (decomposed runs), from the replay buffer: how often each object ends
-  off the table and when it leaves it, how often and when the gripper reached it (the stage
-  check's distance), and how close it came to its goal.
+- Training episodes (runs on a task with objects, decomposed or not), from the replay
+  buffer: how often each object ends off the table and when it leaves it, how often and when
+  the gripper reached it (the stage check's distance), and how close it came to its goal.
 
     python scripts/diagnose_run.py results/rher/FetchPush/seed0 [...] [--episodes 30]
 """
@@ -35,9 +35,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from mrher.envs import decomposition_for, get_spec
 from mrher.episode import Episode, run_lockstep
 from mrher.explore import test_actions
 from mrher.relabel import Foresight, Future, future_index, reset_goals, virtual_goals
+from mrher.tasks import Decomposition
 from mrher.train import Run
 
 
@@ -137,14 +139,14 @@ def relay(run: Run, guided: bool) -> str:
             + "; steps per stage " + ", ".join(f"{f:.0%}" for f in stages))
 
 
-def training_episodes(run: Run, last: int = 500) -> str:
+def training_episodes(run: Run, last: int = 500, dec: Decomposition | None = None) -> str:
     """What the replay buffer's training episodes did to each object: the share that ended with
     it more than 5 cm below where it started (off the table), over all stored episodes and the
     last `last`; over the last `last`, the share in which the gripper came within the stage
     threshold of it and the median step it first did, the median step it left the table, and
     how close it came to its goal (median; share within the task's threshold at some step).
     An object's goal is the goal's i-th block of 3, as on the Fetch and two-cube tasks."""
-    buf, dec = run.buffer, run.dec
+    buf, dec = run.buffer, dec or run.dec
     obs, goals = buf.obs[: buf.n_stored], buf.g[: buf.n_stored]
     thr = dec.subtasks[-1].threshold
     parts = []
@@ -208,6 +210,10 @@ def main() -> None:
         if run.dec.n_subtasks > 1:
             print(f"  guide policy: {guide_policy(run, args.episodes)}")
             print(f"  training episodes: {training_episodes(run)}")
+        elif get_spec(run.cfg.env).decomposition is not None:  # HER & co. on an object task
+            d = run.cfg.stage_threshold or run.spec.stage_threshold
+            objects = decomposition_for(run.cfg.env, run.env, True, d)
+            print(f"  training episodes: {training_episodes(run, dec=objects)}")
         if len(run.dec.objects) > 1:
             print(f"  relay (manipulate subtasks act): {relay(run, guided=False)}")
             print(f"  relay (reach subtasks act in the reach stages): {relay(run, guided=True)}")
