@@ -231,8 +231,9 @@ def missing_cells(root: Path, jobs,
         if is_complete(d):
             continue
         cfg = d / "config.json"
+        asked = dict(job.overrides).get("epochs")  # a job's own budget, else the task's
         epochs = json.loads(cfg.read_text())["epochs"] if cfg.exists() else \
-            get_spec(job.env).epochs
+            int(asked) if asked else get_spec(job.env).epochs
         left = epochs - completed_epochs(d)
         sec = measured.get((job.label, job.env), default_sec_per_epoch.get(job.algo, 120.0))
         minutes = left * sec / 60
