@@ -96,10 +96,12 @@ def test_actions(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goal:
 
 
 def relay_actions(agent: DDPG, dec: Decomposition, obs: np.ndarray,
-                  desired_goal: np.ndarray) -> np.ndarray:
+                  desired_goal: np.ndarray, guided: bool = False) -> np.ndarray:
     """The relay's deterministic actions for a batch of states (B, .): each row acted by the
-    manipulate subtask of the object it is working on (the first one not yet placed)."""
-    acting = dec.stage(obs, desired_goal) | 1
+    manipulate subtask of the object it is working on (the first one not yet placed) or, with
+    `guided`, by the subtask of its stage (that object's reach subtask until it is reached)."""
+    stage = dec.stage(obs, desired_goal)
+    acting = stage if guided else stage | 1
     out = None
     for j in np.unique(acting):  # one batched call per subtask, not per row
         rows = acting == j

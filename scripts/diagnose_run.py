@@ -30,6 +30,7 @@
 from __future__ import annotations
 
 import argparse
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,7 @@ import torch
 
 from mrher.envs import decomposition_for, get_spec
 from mrher.episode import Episode, run_lockstep
-from mrher.explore import test_actions
+from mrher.explore import relay_actions
 from mrher.relabel import Foresight, Future, future_index, reset_goals, virtual_goals
 from mrher.tasks import Decomposition
 from mrher.train import Run
@@ -95,17 +96,7 @@ def relay_episodes(run: Run, guided: bool) -> list[Episode]:
     """The test episodes (the task test's own, the test RNG left as it was), each step acted
     by the manipulate subtask of the object worked on or, with `guided`, by the subtask of
     the stage (the reach subtask of that object before the gripper reaches it)."""
-    dec, agent = run.dec, run.agent
-
-    def act(obs: np.ndarray, desired: np.ndarray) -> np.ndarray:
-        stage = dec.stage(obs, desired)
-        acting = stage if guided else stage | 1
-        out = np.empty((len(obs), run.act_dim), np.float32)
-        for j in np.unique(acting):  # one batched call per subtask
-            rows = acting == j
-            out[rows] = test_actions(agent, dec, obs[rows], desired[rows], int(j))
-        return out
-
+    act = partial(relay_actions, run.agent, run.dec, guided=guided)
     rng = run.test_env.unwrapped.np_random.bit_generator
     state = rng.state
     pool = [run.make_env() for _ in range(run.cfg.test_episodes)]

@@ -115,6 +115,9 @@ def test_relay_acts_each_row_with_the_current_objects_manipulate_subtask(dec):
                      obs(FAR, G1, G2)])
     a = relay_actions(ByIndex(), dec, rows, np.tile(GOAL, (5, 1)))
     np.testing.assert_array_equal(a[:, 0], [1, 1, 3, 3, 3])
+    # guided: the reach subtask of the object in its reach stage
+    a = relay_actions(ByIndex(), dec, rows, np.tile(GOAL, (5, 1)), guided=True)
+    np.testing.assert_array_equal(a[:, 0], [0, 1, 2, 3, 3])
 
 
 def test_fr_goal_reset_acts_per_object_block():
