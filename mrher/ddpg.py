@@ -75,10 +75,9 @@ class DDPG:
         nets = (inp, act_dim, cfg.hidden, cfg.layers, cfg.precision)
         self.actor, self.critic = Actor(*nets), Critic(*nets)
         self.actor_target, self.critic_target = Actor(*nets), Critic(*nets)
-        self.actor_target.load_state_dict(self.actor.state_dict())
-        self.critic_target.load_state_dict(self.critic.state_dict())
-        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
-            p.requires_grad_(False)
+        self.tracked: list[tuple[nn.Module, nn.Module]] = []  # (net, its target), for Polyak
+        self.track(self.actor, self.actor_target)
+        self.track(self.critic, self.critic_target)
         self._actor_params = list(self.actor.parameters())
         self.actor_opt = FusedAdam(self.actor, cfg.lr_actor)
         self.critic_opt = FusedAdam(self.critic, cfg.lr_critic)
@@ -181,11 +180,18 @@ class DDPG:
         self.actor_opt.step()
         return actor_loss.item()
 
+    def track(self, net: nn.Module, target: nn.Module) -> None:
+        """Make `target` a frozen copy of `net` that `update_targets` averages towards it."""
+        target.load_state_dict(net.state_dict())
+        for p in target.parameters():
+            p.requires_grad_(False)
+        self.tracked.append((net, target))
+
     @torch.no_grad()
     def update_targets(self) -> None:
-        """Polyak averaging, once per trajectory (baselines, RHER)."""
+        """Polyak averaging of every tracked target, once per trajectory (baselines, RHER)."""
         tau = self.cfg.polyak
-        for net, tgt in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+        for net, tgt in self.tracked:
             torch._foreach_lerp_(list(tgt.parameters()), list(net.parameters()), 1.0 - tau)
             tgt.net.sync()
 

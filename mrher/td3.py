@@ -30,9 +30,7 @@ class TD3(DDPG):
         super().__init__(cfg, obs_dim, goal_dim, act_dim, n_subtasks)
         nets = (self.inp, act_dim, cfg.hidden, cfg.layers, cfg.precision)
         self.critic2, self.critic2_target = Critic(*nets), Critic(*nets)
-        self.critic2_target.load_state_dict(self.critic2.state_dict())
-        for p in self.critic2_target.parameters():
-            p.requires_grad_(False)
+        self.track(self.critic2, self.critic2_target)
         # one Adam over both critics: per-parameter, so the same as one optimizer each
         self.critic_opt = FusedAdam(nn.ModuleList([self.critic, self.critic2]), cfg.lr_critic)
         self.steps = [0] * n_subtasks  # updates of each subtask so far (the actor's delay)
@@ -69,14 +67,6 @@ class TD3(DDPG):
         critic_loss.backward()
         self.critic_opt.step()
         return critic_loss.item(), q1.mean().item()
-
-    @torch.no_grad()
-    def update_targets(self) -> None:
-        super().update_targets()
-        tgt = self.critic2_target
-        torch._foreach_lerp_(list(tgt.parameters()), list(self.critic2.parameters()),
-                             1.0 - self.cfg.polyak)
-        tgt.net.sync()
 
     def networks(self) -> dict[str, nn.Module]:
         return {**super().networks(), "second critic": self.critic2}
