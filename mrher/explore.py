@@ -18,11 +18,17 @@ from mrher.ddpg import DDPG
 from mrher.tasks import Decomposition
 
 
+def recent_success(success: list[list[float]], window: int) -> list[float | None]:
+    """Each subtask's test success averaged over its last `window` epochs (None before its
+    first test). `success[j]` holds subtask j's test success, one entry per epoch."""
+    return [float(np.mean(s[-window:])) if s else None for s in success]
+
+
 def start_stage(success: list[list[float]], window: int, threshold: float) -> int:
-    """RHER's start stage (its multi-object code): the last subtask whose test success,
-    averaged over its last `window` epochs, reaches `threshold`; 0 while none does.
-    `success[j]` holds subtask j's test success, one entry per epoch."""
-    solved = [j for j, s in enumerate(success) if s and np.mean(s[-window:]) >= threshold]
+    """RHER's start stage (its multi-object code): the last subtask whose `recent_success`
+    reaches `threshold`; 0 while none does."""
+    solved = [j for j, m in enumerate(recent_success(success, window))
+              if m is not None and m >= threshold]
     return max(solved, default=0)
 
 
@@ -74,9 +80,9 @@ def explore_action(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goa
 
 
 def explore_scale(success: list[list[float]], window: int) -> np.ndarray:
-    """RHER's multi-object exploration decay: 1 - each subtask's test success averaged over
-    its last `window` epochs (1 before its first test). `success[j]` as for `start_stage`."""
-    return np.array([1.0 - float(np.mean(s[-window:])) if s else 1.0 for s in success])
+    """RHER's multi-object exploration decay: 1 - each subtask's `recent_success` (1 before
+    its first test)."""
+    return np.array([1.0 if m is None else 1.0 - m for m in recent_success(success, window)])
 
 
 def test_action(agent: DDPG, dec: Decomposition, obs: np.ndarray, desired_goal: np.ndarray,
