@@ -44,8 +44,7 @@ class Run:
         self.cfg, self.run_dir = cfg, Path(run_dir)
         self.spec = get_spec(cfg.env)
         self.env, self.test_env = self.make_env(), self.make_env()
-        d = cfg.stage_threshold or self.spec.stage_threshold
-        self.dec = decomposition_for(cfg.env, self.env, cfg.decompose, d)
+        self.dec = decomposition_for(cfg.env, self.env, cfg.decompose, cfg.stage_threshold)
         space = self.env.observation_space
         self.obs_dim = space["observation"].shape[0]
         self.goal_dim = space["desired_goal"].shape[0]

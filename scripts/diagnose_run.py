@@ -202,8 +202,7 @@ def main() -> None:
             print(f"  guide policy: {guide_policy(run, args.episodes)}")
             print(f"  training episodes: {training_episodes(run)}")
         elif get_spec(run.cfg.env).decomposition is not None:  # HER & co. on an object task
-            d = run.cfg.stage_threshold or run.spec.stage_threshold
-            objects = decomposition_for(run.cfg.env, run.env, True, d)
+            objects = decomposition_for(run.cfg.env, run.env, True, run.cfg.stage_threshold)
             print(f"  training episodes: {training_episodes(run, dec=objects)}")
         if len(run.dec.objects) > 1:
             print(f"  relay (manipulate subtasks act): {relay(run, guided=False)}")

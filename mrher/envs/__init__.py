@@ -106,9 +106,12 @@ def make_env(name: str, render_mode: str | None = None, episode_steps: int = 0,
                              **kwargs))
 
 
-def decomposition_for(name: str, env: gym.Env, decompose: bool, d: float) -> Decomposition:
-    """The subtasks a run trains: the task alone, or its reach/manipulate decomposition."""
+def decomposition_for(name: str, env: gym.Env, decompose: bool,
+                      d: float = 0.0) -> Decomposition:
+    """The subtasks a run trains: the task alone, or its reach/manipulate decomposition with
+    stage distance `d` (0 takes the task's `stage_threshold`)."""
     spec = get_spec(name)
+    d = d or spec.stage_threshold
     threshold = float(env.unwrapped.distance_threshold)
     compute_reward = env.unwrapped.compute_reward
 
