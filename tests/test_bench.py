@@ -295,3 +295,23 @@ def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
                 cfg["random_guides"], cfg["curriculum_train_all"]) == (
             "curriculum", "moved", True, True, False)
         assert cfg["learner"] == ("td3" if job.label.endswith("td3") else "ddpg")
+
+
+def test_missing_runs_are_estimated_from_their_algorithm_on_their_task(tmp_path):
+    from mrher.bench.table import missing_cells
+
+    def fake_run(label: str, algo: str, env: str, epochs: int, walls: list[float]) -> None:
+        d = tmp_path / label / env / "seed0"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"algo": algo, "env": env, "epochs": epochs}))
+        rows = "".join(f"{i + 1},{w}\n" for i, w in enumerate(walls))
+        (d / "progress.csv").write_text("epoch,wall_s\n" + rows)
+
+    # an investigation's rher Push2 run at 60 s an epoch, halfway through its 4 epochs
+    fake_run("investigations/x/rher", "rher", "Push2", 4, [60.0, 120.0])
+    jobs = [specs.Job("investigations/x/rher", "rher", "Push2", 0),  # its own run: 2 left
+            specs.Job("rher", "rher", "Push2", 1, (("epochs", "10"),)),  # none: its algo's
+            specs.Job("mrher", "mrher", "Push2", 1, (("epochs", "10"),))]  # nothing measured
+    left = dict(missing_cells(tmp_path, jobs, {"mrher": 30.0}))
+    assert list(left.values()) == [2 * 60 / 60, 10 * 60 / 60, 10 * 30 / 60]
+    assert "2 of 4 epochs left" in next(iter(left))

@@ -218,13 +218,34 @@ def per_seed(c: Curves, threshold: float) -> str:
                      for name, s in zip(c.seeds, c.success, strict=True))
 
 
+def measured_sec_per_epoch(root: Path) -> tuple[dict, dict]:
+    """Mean wall seconds per epoch of every run under `root` (investigations included), by
+    (label, env) and by (algo, env): a job with no run of its own is estimated from runs of
+    its algorithm on its task, which share its subtask count, before any FetchPush figure."""
+    walls: dict[tuple[str, str], list[float]] = {}
+    algos: dict[tuple[str, str], list[float]] = {}
+    for path in root.rglob("seed*/progress.csv"):
+        cfg_path = path.parent / "config.json"
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        if not rows or not cfg_path.exists():
+            continue
+        cfg = json.loads(cfg_path.read_text())
+        sec = float(rows[-1]["wall_s"]) / len(rows)  # wall_s is cumulative over resumes
+        label = "/".join(path.relative_to(root).parts[:-3])
+        walls.setdefault((label, cfg["env"]), []).append(sec)
+        algos.setdefault((cfg["algo"], cfg["env"]), []).append(sec)
+    return ({k: float(np.mean(v)) for k, v in walls.items()},
+            {k: float(np.mean(v)) for k, v in algos.items()})
+
+
 def missing_cells(root: Path, jobs,
                   default_sec_per_epoch: dict[str, float]) -> list[tuple[str, float]]:
     """Jobs of a spec whose run is not complete, with the estimated minutes on one core."""
     from mrher.bench.sweep import completed_epochs, is_complete
     from mrher.envs import get_spec
 
-    measured = {(c.label, c.env): c.sec_per_epoch for c in load(root, complete_only=False)}
+    by_label, by_algo = measured_sec_per_epoch(root)
     out = []
     for job in jobs:
         d = job.run_dir(root)
@@ -235,7 +256,8 @@ def missing_cells(root: Path, jobs,
         epochs = json.loads(cfg.read_text())["epochs"] if cfg.exists() else \
             int(asked) if asked else get_spec(job.env).epochs
         left = epochs - completed_epochs(d)
-        sec = measured.get((job.label, job.env), default_sec_per_epoch.get(job.algo, 120.0))
+        sec = by_label.get((job.label, job.env)) or by_algo.get((job.algo, job.env)) \
+            or default_sec_per_epoch.get(job.algo, 120.0)
         minutes = left * sec / 60
         out.append((f"{job.label} {job.env} seed {job.seed}: {left} of {epochs} epochs left, "
                     f"~{minutes:.0f} min on one core", minutes))
@@ -345,8 +367,8 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
         pairs or "No compared pair has both cells yet.", "",
         "## What is still missing", "",
         "Runs not yet complete per sweep, and their estimated time on this machine (one "
-        "run per core; Drawer/Insert/PickAndPlace estimated from FetchPush's cost per "
-        "epoch, which they roughly share):", "",
+        "run per core; a job with no run yet is estimated from runs of its algorithm on its "
+        "task, else from FetchPush's cost per epoch):", "",
         "| sweep | runs left | one core | 2 cores |", "|---|---|---|---|", *totals, "",
         "### Cells of Table 1 still missing", "",
         *([f"- {m}" for m, _ in left["table1"]] or ["- none"]), ""]
