@@ -28,6 +28,13 @@ class Batch:
     relabeled: np.ndarray  # (B,) bool
     stats: dict[str, float] = field(default_factory=dict)
 
+    @staticmethod
+    def concat(batches: list[Batch]) -> Batch:
+        """The batches' transitions one after another (their stats stay with each batch)."""
+        arrays = {f: np.concatenate([getattr(b, f) for b in batches])
+                  for f in ("obs", "actions", "obs2", "goal", "goal2", "reward", "relabeled")}
+        return Batch(**arrays)
+
 
 ARRAYS = ("obs", "g", "actions")
 

@@ -47,12 +47,17 @@ class Config:
     """Test trajectories per non-final subtask, acting with that subtask's policy (RHER logs)."""
     buffer_size: int = 1_000_000
     """Replay capacity in transitions (FIFO over whole episodes)."""
+    joint_update: bool = False
+    """Each iteration makes one gradient step on the concatenation of the trained subtasks'
+    batches (RHER's multi-object learner, at `batch_size` transitions per subtask) instead of
+    one step per subtask."""
     # --- the learner (DDPG, or TD3) --------------------------------------------------------
     learner: str = "ddpg"
     """ddpg (the paper's) | td3: twin critics, target policy smoothing, delayed actor updates
     (RHER's multi-object code; mrher/td3.py)."""
     policy_delay: int = 2
-    """learner=td3: the actor steps on every policy_delay-th update of each subtask."""
+    """learner=td3: the actor steps on every policy_delay-th update of each subtask (of the
+    joint step, with `joint_update`)."""
     target_noise: float = 0.2
     """learner=td3: std of the Gaussian noise on the target actor's actions."""
     target_noise_clip: float = 0.5

@@ -126,7 +126,19 @@ class DDPG:
     # --- learning -------------------------------------------------------------------------
     def update(self, batch: Batch, j: int) -> dict[str, float]:
         """One critic and one actor step on a relabeled batch of subtask j."""
-        x, x2, a, r = self.inputs(batch, j)
+        return self.learn(*self.inputs(batch, j), batch, j)
+
+    def update_joint(self, batches: list[tuple[Batch, int]]) -> dict[str, float]:
+        """One critic and one actor step on the concatenation of several subtasks' batches,
+        each (batch, j) encoded for its subtask j: RHER's multi-object learning step. Counted
+        (TD3's policy delay) as a step of the last subtask given."""
+        parts = [self.inputs(b, j) for b, j in batches]
+        x, x2, a, r = (torch.cat(p) for p in zip(*parts, strict=True))
+        return self.learn(x, x2, a, r, Batch.concat([b for b, _ in batches]), batches[-1][1])
+
+    def learn(self, x: torch.Tensor, x2: torch.Tensor, a: torch.Tensor, r: torch.Tensor,
+              batch: Batch, j: int) -> dict[str, float]:  # noqa: ARG002 - TD3 counts by j
+        """The step on encoded inputs (`inputs`); `batch` holds the same transitions."""
         with torch.no_grad():
             y = self.target(x2, r)
         critic_loss, q = self.critic_step(x, a, y)

@@ -35,10 +35,10 @@ class TD3(DDPG):
         self.critic_opt = FusedAdam(nn.ModuleList([self.critic, self.critic2]), cfg.lr_critic)
         self.steps = [0] * n_subtasks  # updates of each subtask so far (the actor's delay)
 
-    def update(self, batch: Batch, j: int) -> dict[str, float]:
+    def learn(self, x: torch.Tensor, x2: torch.Tensor, a: torch.Tensor, r: torch.Tensor,
+              batch: Batch, j: int) -> dict[str, float]:
         """One step of both critics and, every `policy_delay`-th time for subtask j, one
         actor step. `actor_loss` is only returned when the actor stepped."""
-        x, x2, a, r = self.inputs(batch, j)
         with torch.no_grad():
             y = self.target(x2, r)
         critic_loss, q = self.critic_step(x, a, y)

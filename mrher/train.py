@@ -202,12 +202,14 @@ class Run:
     def update(self, log: dict[str, list[float]]) -> int:
         """N_batch iterations; each updates every subtask once (paper Algorithm 1), or, with
         the curriculum and `curriculum_train_all` off, the subtasks from the start stage on.
-        Returns the number of subtask updates made."""
+        With `joint_update` an iteration is one step on those subtasks' batches together.
+        Returns the number of gradient steps made."""
         cfg = self.cfg
         extras = registry.extras(cfg)
         real = cfg.batch_size - sum(e.reserve(cfg) for e in extras)
         first = 0 if cfg.curriculum_train_all else self.start_stage()
         for _ in range(cfg.updates_per_episode):
+            batches = []
             for j in range(first, self.dec.n_subtasks):
                 ep, t = self.buffer.sample_index(self.rng, real)
                 self.seen = {e.name: e.before_model(self, ep, t) for e in extras
@@ -218,12 +220,19 @@ class Run:
                                      cfg.relabel_ratio, self.rng, ep, t)
                 for extra in extras:
                     batch = extra.apply(self, batch, j)
-                info = self.agent.update(batch, j)
-                suffix = self._suffix(j)
-                for k, v in (*info.items(), *batch.stats.items()):
-                    log[k + suffix].append(v)
+                for k, v in batch.stats.items():
+                    log[k + self._suffix(j)].append(v)
+                if cfg.joint_update:
+                    batches.append((batch, j))
+                    continue
+                for k, v in self.agent.update(batch, j).items():
+                    log[k + self._suffix(j)].append(v)
+            if batches:  # the joint step's losses are logged as the task's
+                for k, v in self.agent.update_joint(batches).items():
+                    log[k].append(v)
         self.agent.update_targets()
-        return cfg.updates_per_episode * (self.dec.n_subtasks - first)
+        steps = 1 if cfg.joint_update else self.dec.n_subtasks - first
+        return cfg.updates_per_episode * steps
 
     # --- evaluation -----------------------------------------------------------------------
     def evaluate(self, episodes: int, j: int | None = None,
@@ -256,8 +265,9 @@ class Run:
         cols = ["epoch", "env_steps", "test_success", "train_success", "critic_loss",
                 "actor_loss", "mean_q", "wall_s", "updates_per_s"]
         for sub in self.dec.subtasks[:-1]:
-            cols += [f"test_success_{sub.name}", f"mean_q_{sub.name}",
-                     f"critic_loss_{sub.name}"]
+            cols.append(f"test_success_{sub.name}")
+            if not self.cfg.joint_update:  # a joint step's losses are one, logged as the task's
+                cols += [f"mean_q_{sub.name}", f"critic_loss_{sub.name}"]
         if self.relays:
             cols.append("test_success_relay")
         if self.curriculum:

@@ -294,6 +294,8 @@ def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
         assert (cfg["sges_actor"], cfg["reach_test"], cfg["explore_decay"],
                 cfg["random_guides"], cfg["curriculum_train_all"]) == (
             "curriculum", "moved", True, True, False)
+        own = job.argv(tmp_path)  # TINY's batch size comes after the job's 512
+        assert cfg["joint_update"] and own[own.index("--batch-size") + 1] == "512"
         assert cfg["learner"] == ("td3" if job.label.endswith("td3") else "ddpg")
 
 
