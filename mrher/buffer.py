@@ -27,13 +27,20 @@ class Batch:
     reward: np.ndarray  # (B,) recomputed on phi(s_{t+1}) against `goal`
     relabeled: np.ndarray  # (B,) bool
     stats: dict[str, float] = field(default_factory=dict)
+    # (B,) bool: relabeled to exactly phi(s_{t+1}), an episode end with `terminal_at_goal`;
+    # None where nothing was relabeled from the episode (imagined transitions)
+    at_goal: np.ndarray | None = None
 
     @staticmethod
-    def concat(batches: list[Batch]) -> Batch:
-        """The batches' transitions one after another (their stats stay with each batch)."""
+    def concat(batches: list[Batch], stats: dict[str, float] | None = None) -> Batch:
+        """The batches' transitions one after another, with `stats` (default none)."""
         arrays = {f: np.concatenate([getattr(b, f) for b in batches])
                   for f in ("obs", "actions", "obs2", "goal", "goal2", "reward", "relabeled")}
-        return Batch(**arrays)
+        at_goal = None
+        if any(b.at_goal is not None for b in batches):
+            at_goal = np.concatenate([np.zeros(len(b.reward), bool) if b.at_goal is None
+                                      else b.at_goal for b in batches])
+        return Batch(**arrays, stats=stats or {}, at_goal=at_goal)
 
 
 ARRAYS = ("obs", "g", "actions")

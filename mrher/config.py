@@ -51,6 +51,10 @@ class Config:
     """Each iteration makes one gradient step on the concatenation of the trained subtasks'
     batches (RHER's multi-object learner, at `batch_size` transitions per subtask) instead of
     one step per subtask."""
+    terminal_at_goal: bool = False
+    """A relabeled transition whose goal is exactly phi(s_{t+1}) ends its episode: its target
+    is the reward alone (RHER's multi-object code ends the HER copies whose goal is the next
+    step's). Off, Fetch episodes only truncate and every target bootstraps."""
     # --- the learner (DDPG, or TD3) --------------------------------------------------------
     learner: str = "ddpg"
     """ddpg (the paper's) | td3: twin critics, target policy smoothing, delayed actor updates

@@ -140,7 +140,7 @@ class DDPG:
               batch: Batch, j: int) -> dict[str, float]:  # noqa: ARG002 - TD3 counts by j
         """The step on encoded inputs (`inputs`); `batch` holds the same transitions."""
         with torch.no_grad():
-            y = self.target(x2, r)
+            y = self.target(x2, r, self.live(batch))
         critic_loss, q = self.critic_step(x, a, y)
         actor_loss = self.actor_step(x, a, batch)
         return {"critic_loss": critic_loss, "actor_loss": actor_loss, "mean_q": q}
@@ -151,10 +151,19 @@ class DDPG:
         x2 = self.encode(batch.obs2, batch.goal2, j)
         return x, x2, torch.from_numpy(batch.actions), torch.from_numpy(batch.reward).unsqueeze(1)
 
-    def target(self, x2: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
-        """The critic's regression target (B, 1)."""
+    def live(self, batch: Batch) -> torch.Tensor | None:
+        """(B, 1) 0 where the transition ends its episode, else 1; None when none can
+        (`terminal_at_goal` off: Fetch episodes only truncate)."""
+        if not self.cfg.terminal_at_goal or batch.at_goal is None:
+            return None
+        return torch.from_numpy(~batch.at_goal).float().unsqueeze(1)
+
+    def target(self, x2: torch.Tensor, r: torch.Tensor,
+               live: torch.Tensor | None = None) -> torch.Tensor:
+        """The critic's regression target (B, 1); returns lie in [-1/(1-gamma), 0]."""
         q2 = self.critic_target(x2, self.actor_target(x2))
-        # Fetch episodes only truncate: no done mask; returns lie in [-1/(1-gamma), 0]
+        if live is not None:
+            q2 = q2 * live
         return (r + self.cfg.gamma * q2).clamp_(-self.clip_return, 0.0)
 
     def critic_step(self, x: torch.Tensor, a: torch.Tensor,

@@ -76,12 +76,7 @@ def curiosity(model: DynamicsEnsemble, obs: np.ndarray, actions: np.ndarray,
 
 def mix(real: Batch, imagined: Batch) -> Batch:
     """One minibatch: the real transitions, then the imaginary ones."""
-    cat = np.concatenate
-    stats = {**real.stats, **imagined.stats}
-    return Batch(cat([real.obs, imagined.obs]), cat([real.actions, imagined.actions]),
-                 cat([real.obs2, imagined.obs2]), cat([real.goal, imagined.goal]),
-                 cat([real.goal2, imagined.goal2]), cat([real.reward, imagined.reward]),
-                 cat([real.relabeled, imagined.relabeled]), stats)
+    return Batch.concat([real, imagined], {**real.stats, **imagined.stats})
 
 
 def _error_before_update(run, ep: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -184,10 +184,12 @@ def sample_batch(buf: EpisodeBuffer, dec: Decomposition, j: int, relabeler: Rela
             new, stats = relabeler(buf, ep[relabeled], t[relabeled], goal[relabeled], j, rng)
             goal[relabeled] = new
             goal2[relabeled] = new
-    reward = sub.reward(sub.achieved(obs2), goal)
+    achieved2 = sub.achieved(obs2)
+    reward = sub.reward(achieved2, goal)
     if relabeled.any():
         stats["relabel_pos_frac"] = float((reward[relabeled] == 0).mean())
-    return Batch(obs, actions, obs2, goal, goal2, reward, relabeled, stats)
+    at_goal = relabeled & (goal == achieved2).all(-1)
+    return Batch(obs, actions, obs2, goal, goal2, reward, relabeled, stats, at_goal)
 
 
 def episode_goals(obs: np.ndarray, g: np.ndarray, dec: Decomposition, j: int, ratio: float,

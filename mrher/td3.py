@@ -40,7 +40,7 @@ class TD3(DDPG):
         """One step of both critics and, every `policy_delay`-th time for subtask j, one
         actor step. `actor_loss` is only returned when the actor stepped."""
         with torch.no_grad():
-            y = self.target(x2, r)
+            y = self.target(x2, r, self.live(batch))
         critic_loss, q = self.critic_step(x, a, y)
         info = {"critic_loss": critic_loss, "mean_q": q}
         self.steps[j] += 1
@@ -48,13 +48,16 @@ class TD3(DDPG):
             info["actor_loss"] = self.actor_step(x, a, batch)
         return info
 
-    def target(self, x2: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
+    def target(self, x2: torch.Tensor, r: torch.Tensor,
+               live: torch.Tensor | None = None) -> torch.Tensor:
         cfg = self.cfg
         a2 = self.actor_target(x2)
         noise = (torch.randn_like(a2) * cfg.target_noise).clamp_(-cfg.target_noise_clip,
                                                                   cfg.target_noise_clip)
         a2 = (a2 + noise).clamp_(-1.0, 1.0)
         q2 = torch.minimum(self.critic_target(x2, a2), self.critic2_target(x2, a2))
+        if live is not None:
+            q2 = q2 * live
         return (r + cfg.gamma * q2).clamp_(-self.clip_return, 0.0)
 
     def critic_step(self, x: torch.Tensor, a: torch.Tensor,

@@ -296,6 +296,7 @@ def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
             "curriculum", "moved", True, True, False)
         own = job.argv(tmp_path)  # TINY's batch size comes after the job's 512
         assert cfg["joint_update"] and own[own.index("--batch-size") + 1] == "512"
+        assert cfg["terminal_at_goal"]
         assert cfg["learner"] == ("td3" if job.label.endswith("td3") else "ddpg")
 
 

@@ -137,3 +137,22 @@ def test_polyak_averaging_moves_targets_by_one_minus_tau():
     ag.update_targets()
     for t, b, o in zip(ag.actor_target.parameters(), before, online, strict=True):
         assert torch.allclose(t, 0.95 * b + 0.05 * o, atol=1e-7)
+
+
+def test_terminal_at_goal_targets_are_the_reward_where_the_goal_is_the_next_state():
+    rng = np.random.default_rng(5)
+    b = batch(rng)
+    b.at_goal = rng.random(B) < 0.5
+    targets = {}
+    for on in (False, True):
+        torch.manual_seed(0)
+        cfg = Config(algo="her", hidden=8, layers=2, precision="fp32",
+                     terminal_at_goal=on).resolved()
+        ag = DDPG(cfg, OBS, GOAL, ACT, 1)
+        _, x2, _, r = ag.inputs(b, 0)
+        with torch.no_grad():
+            targets[on] = ag.target(x2, r, ag.live(b)).squeeze(1).numpy()
+    off, on = targets[False], targets[True]
+    np.testing.assert_array_equal(on[b.at_goal], b.reward[b.at_goal])  # no bootstrap
+    np.testing.assert_array_equal(on[~b.at_goal], off[~b.at_goal])
+    assert (off[b.at_goal] != b.reward[b.at_goal]).any()  # off, every target bootstraps

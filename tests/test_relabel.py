@@ -44,6 +44,9 @@ def test_future_relabel_on_hand_episode(hand_buffer, hand_dec):
     hit = (k == tt + 1)
     np.testing.assert_array_equal(b.reward[b.relabeled] == 0, hit)
     assert (b.reward[~b.relabeled] == -1).all()
+    # the goals that are exactly phi(s_{t+1}) are marked (terminal_at_goal's episode ends)
+    np.testing.assert_array_equal(b.at_goal[b.relabeled], hit)
+    assert not b.at_goal[~b.relabeled].any()
 
 
 def test_reach_reward_uses_next_gripper_position(hand_buffer, hand_dec):

@@ -98,13 +98,14 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
         # Push2 with what RHER's multi-object code does besides its curriculum (the start-stage
         # SGES, 60-step episodes, its reach test, decaying exploration that also covers the
         # guides, no updates of solved subtasks, one learning step on the unsolved subtasks'
-        # batches together) at its 1.2M-step budget, on DDPG and on TD3. Its batches are 2,048
+        # batches together, HER copies with the next step's goal as episode ends) at its
+        # 1.2M-step budget, on DDPG and on TD3. Its batches are 2,048
         # per subtask; 512 keeps a step's cost that of our four 256-row steps on this CPU
         # (docs/investigations/README.md, "Push2")
         rher_code = (("episode_steps", "60"), ("epochs", "400"), ("sges_actor", "curriculum"),
                      ("reach_test", "moved"), ("explore_decay", None), ("random_guides", None),
                      ("no_curriculum_train_all", None), ("joint_update", None),
-                     ("batch_size", "512"))
+                     ("batch_size", "512"), ("terminal_at_goal", None))
         base = "investigations/push2-rher-code/"
         return [Job(base + lab, "rher", "Push2", s, rher_code + extra)
                 for lab, extra in (("ddpg", ()), ("td3", (("learner", "td3"),)))
