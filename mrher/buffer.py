@@ -28,7 +28,7 @@ class Batch:
     relabeled: np.ndarray  # (B,) bool
     stats: dict[str, float] = field(default_factory=dict)
     # (B,) bool: relabeled to exactly phi(s_{t+1}), an episode end with `terminal_at_goal`;
-    # None where nothing was relabeled from the episode (imagined transitions)
+    # None for transitions not sampled from stored episodes (IHER's imagined ones)
     at_goal: np.ndarray | None = None
 
     @staticmethod
