@@ -161,10 +161,14 @@ class DDPG:
     def target(self, x2: torch.Tensor, r: torch.Tensor,
                live: torch.Tensor | None = None) -> torch.Tensor:
         """The critic's regression target (B, 1); returns lie in [-1/(1-gamma), 0]."""
-        q2 = self.critic_target(x2, self.actor_target(x2))
+        q2 = self.next_q(x2)
         if live is not None:
             q2 = q2 * live
         return (r + self.cfg.gamma * q2).clamp_(-self.clip_return, 0.0)
+
+    def next_q(self, x2: torch.Tensor) -> torch.Tensor:
+        """The target networks' value (B, 1) of the next states, which the target bootstraps."""
+        return self.critic_target(x2, self.actor_target(x2))
 
     def critic_step(self, x: torch.Tensor, a: torch.Tensor,
                     y: torch.Tensor) -> tuple[float, float]:

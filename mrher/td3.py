@@ -48,17 +48,14 @@ class TD3(DDPG):
             info["actor_loss"] = self.actor_step(x, a, batch)
         return info
 
-    def target(self, x2: torch.Tensor, r: torch.Tensor,
-               live: torch.Tensor | None = None) -> torch.Tensor:
+    def next_q(self, x2: torch.Tensor) -> torch.Tensor:
+        """The smaller twin's value of the target actor's action plus clipped noise."""
         cfg = self.cfg
         a2 = self.actor_target(x2)
         noise = (torch.randn_like(a2) * cfg.target_noise).clamp_(-cfg.target_noise_clip,
                                                                   cfg.target_noise_clip)
         a2 = (a2 + noise).clamp_(-1.0, 1.0)
-        q2 = torch.minimum(self.critic_target(x2, a2), self.critic2_target(x2, a2))
-        if live is not None:
-            q2 = q2 * live
-        return (r + cfg.gamma * q2).clamp_(-self.clip_return, 0.0)
+        return torch.minimum(self.critic_target(x2, a2), self.critic2_target(x2, a2))
 
     def critic_step(self, x: torch.Tensor, a: torch.Tensor,
                     y: torch.Tensor) -> tuple[float, float]:

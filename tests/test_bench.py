@@ -31,19 +31,19 @@ def test_first_crossing_and_the_first_crossing_that_holds():
 def test_cells_below_five_seeds_show_the_seeds_range_never_a_ci():
     steps = np.arange(1, 11) * 1000.0
     success = np.array([[float(e >= 3 + s) for e in range(10)] for s in range(5)])
-    two = Curves("x", "Env", steps, success[:2], ["seed0", "seed1"], 1.0)
+    two = Curves("x", "Env", steps, success[:2], ["seed0", "seed1"])
     assert cell(two, 0.95, 1) == "5K (seeds 4K to 5K)"
-    same = Curves("x", "Env", steps, success[[0, 0]], ["seed0", "seed1"], 1.0)
+    same = Curves("x", "Env", steps, success[[0, 0]], ["seed0", "seed1"])
     assert cell(same, 0.95, 1) == "4K (every seed 4K)"
-    five = Curves("x", "Env", steps, success, [f"seed{s}" for s in range(5)], 1.0)
+    five = Curves("x", "Env", steps, success, [f"seed{s}" for s in range(5)])
     assert cell(five, 0.95, 1).startswith("8K [CI ")
-    one = Curves("x", "Env", steps, success[:1], ["seed0"], 1.0)
+    one = Curves("x", "Env", steps, success[:1], ["seed0"])
     assert cell(one, 0.95, 1) == "4K"
 
 
 def test_a_cell_that_mixes_numerics_says_which_seeds_have_which():
     steps = np.arange(1, 3) * 1000.0
-    c = Curves("mrher", "FetchPush", steps, np.zeros((3, 2)), ["seed0", "seed1", "seed3"], 1.0,
+    c = Curves("mrher", "FetchPush", steps, np.zeros((3, 2)), ["seed0", "seed1", "seed3"],
                ["fp32/ieee", "fp32/ieee", "fp32/ftz"])
     assert c.numerics_label() == "MIXED fp32/ftz (3); fp32/ieee (0,1)"
     c.numerics = ["bf16/ftz"] * 3
@@ -54,12 +54,12 @@ def test_bootstrap_ci_brackets_the_seeds():
     steps = np.arange(1, 11) * 1000.0
     # seed s reaches 1.0 at epoch 3 + s and stays
     success = np.array([[float(e >= 3 + s) for e in range(10)] for s in range(5)])
-    c = Curves("x", "Env", steps, success, [f"seed{s}" for s in range(5)], 1.0)
+    c = Curves("x", "Env", steps, success, [f"seed{s}" for s in range(5)])
     point, lo, hi = bootstrap_steps(c, 0.95, 1)
     assert point == 8000  # the mean reaches 0.95 only once every seed has
     assert 4000 <= lo <= point <= hi <= 8000
     # a threshold nobody reaches: the upper bound is "not reached"
-    c2 = Curves("x", "Env", steps, success * 0.5, c.seeds, 1.0)
+    c2 = Curves("x", "Env", steps, success * 0.5, c.seeds)
     assert bootstrap_steps(c2, 0.95, 1) == (np.inf, np.inf, np.inf)
 
 
@@ -69,8 +69,8 @@ def test_bootstraps_are_the_same_every_time_and_leave_numpy_alone():
     steps = np.arange(1, 11) * 1000.0
     rng = np.random.default_rng(3)
     success = np.clip(np.cumsum(rng.uniform(0, 0.25, (5, 10)), axis=1), 0, 1)
-    c = Curves("mrher", "FetchPush", steps, success, [f"seed{s}" for s in range(5)], 1.0)
-    r = Curves("rher", "FetchPush", steps, success[::-1] * 0.9, c.seeds, 1.0)
+    c = Curves("mrher", "FetchPush", steps, success, [f"seed{s}" for s in range(5)])
+    r = Curves("rher", "FetchPush", steps, success[::-1] * 0.9, c.seeds)
     np.random.seed(7)
     before = np.random.get_state()[1].copy()
     first = [bootstrap_steps(c, 0.9, 1), improvement([c, r], reps=200)]
@@ -82,7 +82,7 @@ def test_bootstraps_are_the_same_every_time_and_leave_numpy_alone():
 def test_per_seed_column_lists_each_seeds_own_crossing():
     steps = np.arange(1, 5) * 2500.0
     success = np.array([[0.1, 0.96, 1.0, 1.0], [0.1, 0.5, 0.9, 0.95], [0.0, 0.2, 0.4, 0.5]])
-    c = Curves("rher", "FetchPush", steps, success, ["seed0", "seed3", "seed7"], 1.0)
+    c = Curves("rher", "FetchPush", steps, success, ["seed0", "seed3", "seed7"])
     assert per_seed(c, 0.95) == "0: 5K, 3: 10K, 7: > 10K"
 
 
@@ -239,9 +239,9 @@ def test_probability_of_improvement_of_the_compared_pairs():
     low = rng.uniform(0.0, 0.3, (5, 10))
     high = rng.uniform(0.7, 1.0, (5, 10))
     seeds = [f"seed{s}" for s in range(5)]
-    curves = [Curves("mrher", "FetchPush", steps, high, seeds, 1.0, ["bf16/ftz"] * 5),
-              Curves("rher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5),
-              Curves("rher-eps0.05", "FetchPush", steps, high[:2], seeds[:2], 1.0,
+    curves = [Curves("mrher", "FetchPush", steps, high, seeds, ["bf16/ftz"] * 5),
+              Curves("rher", "FetchPush", steps, low, seeds, ["bf16/ftz"] * 5),
+              Curves("rher-eps0.05", "FetchPush", steps, high[:2], seeds[:2],
                      ["fp32/ftz"] * 2)]
     rows = {tuple(r.split(" | ")[:3]): r for r in improvement(curves, reps=200).splitlines()}
     assert "| 1.00 [1.00, 1.00] |  |" in rows[("| mrher", "rher", "FetchPush")]
@@ -251,8 +251,8 @@ def test_probability_of_improvement_of_the_compared_pairs():
     assert "| 1.00 (no CI below 5 seeds) |" in rows[("| rher-eps0.05", "rher", "FetchPush")]
     assert "[" not in rows[("| rher-eps0.05", "rher", "FetchPush")].split(" | ")[7]
     # the same curves on both sides: no improvement either way
-    same = [Curves("mrher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5),
-            Curves("rher", "FetchPush", steps, low, seeds, 1.0, ["bf16/ftz"] * 5)]
+    same = [Curves("mrher", "FetchPush", steps, low, seeds, ["bf16/ftz"] * 5),
+            Curves("rher", "FetchPush", steps, low, seeds, ["bf16/ftz"] * 5)]
     assert "| 0.50 [" in improvement(same, reps=200)
 
 
@@ -269,13 +269,12 @@ def test_figure_band_is_a_bootstrap_at_5_seeds_and_the_range_below():
 
     rng = np.random.default_rng(0)
     success = np.clip(np.cumsum(rng.uniform(0, 0.1, (5, 30)), 1), 0, 1)
-    c = Curves("x", "Env", np.arange(1, 31) * 2500.0, success, [f"seed{i}" for i in range(5)],
-               1.0)
+    c = Curves("x", "Env", np.arange(1, 31) * 2500.0, success, [f"seed{i}" for i in range(5)])
     mean, lo, hi = band(c)
     assert (success.min(0) <= lo).all() and (lo <= mean).all() and (mean <= hi).all()
     assert (hi <= success.max(0)).all() and (hi - lo).max() > 0
     assert all(np.array_equal(a, b) for a, b in zip(band(c), (mean, lo, hi), strict=True))
-    two = Curves("x", "Env", c.steps, success[:2], c.seeds[:2], 1.0)
+    two = Curves("x", "Env", c.steps, success[:2], c.seeds[:2])
     _, lo2, hi2 = band(two)
     np.testing.assert_array_equal(lo2, success[:2].min(0))
     np.testing.assert_array_equal(hi2, success[:2].max(0))

@@ -41,7 +41,6 @@ class Curves:
     steps: np.ndarray  # (E,) env steps, common to all seeds
     success: np.ndarray  # (S, E) test success per seed
     seeds: list[str]
-    sec_per_epoch: float  # mean wall seconds per epoch, for time estimates
     numerics: list[str] = field(default_factory=list)  # per seed: "bf16/ftz", "fp32/ieee"
 
     def numerics_label(self) -> str:
@@ -81,13 +80,12 @@ def load(root: Path, complete_only: bool = True) -> list[Curves]:
         groups.setdefault((label, env), []).append(path)
     out = []
     for (label, env), paths in sorted(groups.items()):
-        runs, walls, numerics, names = [], [], [], []
+        runs, numerics, names = [], [], []
         for p in paths:
             with open(p, newline="") as f:
                 rows = list(csv.DictReader(f))
             if rows:
                 runs.append(rows)
-                walls.append(float(rows[-1]["wall_s"]) / len(rows))
                 numerics.append(numerics_of(p.parent))
                 names.append(p.parent.name)
         if not runs:
@@ -95,8 +93,7 @@ def load(root: Path, complete_only: bool = True) -> list[Curves]:
         n = min(len(r) for r in runs)
         steps = np.array([float(r["env_steps"]) for r in runs[0][:n]])
         success = np.array([[float(r["test_success"]) for r in run[:n]] for run in runs])
-        out.append(Curves(label, env, steps, success, names,
-                          float(np.mean(walls)), numerics))
+        out.append(Curves(label, env, steps, success, names, numerics))
     return out
 
 
