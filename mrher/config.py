@@ -77,9 +77,17 @@ class Config:
     gamma: float = 0.98
     """Discount, 1 - 1/T for T = 50; targets are clipped to [-1/(1-gamma), 0]."""
     polyak: float = 0.95
-    """Target-network averaging, applied once per trajectory after the updates."""
+    """Target-network averaging: target <- polyak * target + (1 - polyak) * online."""
+    polyak_every: str = "trajectory"
+    """When the targets are averaged: trajectory = once after each trajectory's updates
+    (baselines, the paper) | actor_step = after every actor step (RHER's multi-object TD3,
+    with polyak 0.99: about 0.18 of the way per trajectory at 40 updates and TD3's delay 2,
+    against 0.05)."""
     action_l2: float = 1.0
-    """L2 penalty on the actor's tanh output."""
+    """Weight of the actor's L2 penalty (`actor_penalty` says on what)."""
+    actor_penalty: str = "action"
+    """What action_l2 penalises: action = the squared tanh output (baselines, the paper) |
+    q = the squared Q(s, pi(s)) the actor maximises (RHER's multi-object TD3)."""
     noise_eps: float = 0.2
     """Std of the Gaussian action noise during training (fraction of the action bound)."""
     random_eps: float | None = None
@@ -297,6 +305,8 @@ DOMAINS: dict[str, tuple] = {
     "gcsl_norm": ("mher", "relabeled"),
     "sges_actor": ("subtask", "task", "curriculum"),
     "reach_test": ("reached", "moved"),
+    "polyak_every": ("trajectory", "actor_step"),
+    "actor_penalty": ("action", "q"),
 }
 
 

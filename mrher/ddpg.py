@@ -189,7 +189,10 @@ class DDPG:
         self.critic.net.param_grads = False
         q_pi = self.critic(x, pi)
         self.critic.net.param_grads = True
-        actor_loss = -q_pi.mean() + cfg.action_l2 * pi.pow(2).mean()
+        # RHER's multi-object TD3 penalises Q(s, pi(s))^2, not the action: on returns in
+        # [-1/(1-gamma), 0] that weighs each row's gradient by 1 - 2Q, the low-value rows most
+        penalised = q_pi if cfg.actor_penalty == "q" else pi
+        actor_loss = -q_pi.mean() + cfg.action_l2 * penalised.pow(2).mean()
         if cfg.gcsl_alpha > 0 and batch.relabeled.any():
             # MHER's supervised term: imitate the real action for the relabeled goal
             m = torch.from_numpy(batch.relabeled)
@@ -203,6 +206,8 @@ class DDPG:
         # gradients for the actor only: autograd then skips the critic's weight gradients
         actor_loss.backward(inputs=self._actor_params)
         self.actor_opt.step()
+        if cfg.polyak_every == "actor_step":
+            self.update_targets()
         return actor_loss.item()
 
     def track(self, net: nn.Module, target: nn.Module) -> None:
@@ -214,7 +219,8 @@ class DDPG:
 
     @torch.no_grad()
     def update_targets(self) -> None:
-        """Polyak averaging of every tracked target, once per trajectory (baselines, RHER)."""
+        """Polyak averaging of every tracked target: once per trajectory (baselines, the
+        paper) or after every actor step (`polyak_every`)."""
         tau = self.cfg.polyak
         for net, tgt in self.tracked:
             torch._foreach_lerp_(list(tgt.parameters()), list(net.parameters()), 1.0 - tau)

@@ -230,7 +230,8 @@ class Run:
             if batches:  # the joint step's losses are logged as the task's
                 for k, v in self.agent.update_joint(batches).items():
                     log[k].append(v)
-        self.agent.update_targets()
+        if cfg.polyak_every == "trajectory":
+            self.agent.update_targets()
         steps = 1 if cfg.joint_update else self.dec.n_subtasks - first
         return cfg.updates_per_episode * steps
 

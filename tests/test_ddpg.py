@@ -1,5 +1,5 @@
-"""The learner's maths on tiny networks: the target and its clamp, the action L2 term, the
-GCSL mask, Polyak averaging."""
+"""The learner's maths on tiny networks: the target and its clamp, the action L2 term (and
+RHER's multi-object Q penalty), the GCSL mask, Polyak averaging and when it happens."""
 
 from __future__ import annotations
 
@@ -89,6 +89,19 @@ def test_action_l2_adds_the_mean_squared_action():
     assert diff == pytest.approx(float((pi ** 2).mean()), rel=1e-4)
 
 
+def test_the_q_penalty_adds_the_mean_squared_q_of_the_policy():
+    """`actor_penalty=q` (RHER's multi-object TD3): -Q(s, pi(s)) + l2 * Q(s, pi(s))^2."""
+    rng = np.random.default_rng(2)
+    b = batch(rng)
+    ag = agent(action_l2=0.5, actor_penalty="q")
+    with torch.no_grad():
+        x = ag.encode(b.obs, b.goal, 0)
+        qpi = ag.critic(x, ag.actor(x)).squeeze(1).numpy()
+    want = float(-qpi.mean() + 0.5 * (qpi ** 2).mean())
+    assert ag.update(b, 0)["actor_loss"] == pytest.approx(want, rel=1e-5)
+    assert agent(action_l2=0.5).update(b, 0)["actor_loss"] != pytest.approx(want, rel=1e-3)
+
+
 def test_gcsl_term_counts_only_relabeled_rows():
     rng = np.random.default_rng(3)
     mask = np.arange(B) % 4 == 0
@@ -156,3 +169,43 @@ def test_terminal_at_goal_targets_are_the_reward_where_the_goal_is_the_next_stat
     np.testing.assert_array_equal(on[b.at_goal], b.reward[b.at_goal])  # no bootstrap
     np.testing.assert_array_equal(on[~b.at_goal], off[~b.at_goal])
     assert (off[b.at_goal] != b.reward[b.at_goal]).any()  # off, every target bootstraps
+
+
+@pytest.mark.parametrize("every", ["trajectory", "actor_step"])
+def test_targets_move_after_each_actor_step_only_when_asked(every):
+    """`polyak_every=actor_step` averages the targets inside the update, after the actor's
+    step; the default leaves them to `update_targets`, once per trajectory."""
+    ag = agent(polyak=0.9, polyak_every=every)
+    with torch.no_grad():
+        for p in ag.actor.parameters():
+            p.add_(1.0)
+    before = [p.clone() for p in ag.actor_target.parameters()]
+    ag.update(batch(np.random.default_rng(6)), 0)
+    for t, old, online in zip(ag.actor_target.parameters(), before, ag.actor.parameters(),
+                              strict=True):
+        want = 0.9 * old + 0.1 * online if every == "actor_step" else old
+        assert torch.allclose(t, want, atol=1e-7)
+
+
+@pytest.mark.parametrize("every,calls", [("trajectory", 1), ("actor_step", 3)])
+def test_a_run_averages_once_per_trajectory_or_once_per_actor_step(tmp_path, every, calls):
+    from mrher.train import Run
+
+    cfg = Config(algo="her", env="FetchPush", hidden=8, layers=1, batch_size=8,
+                 updates_per_episode=3, progress=False, tensorboard=False,
+                 polyak_every=every)
+    run = Run(cfg, tmp_path)
+    ep, _, _ = run.collect_episode()
+    run.store(ep)
+    count = 0
+    average = run.agent.update_targets
+
+    def counted():
+        nonlocal count
+        count += 1
+        average()
+
+    run.agent.update_targets = counted
+    from collections import defaultdict
+    run.update(defaultdict(list))
+    assert count == calls

@@ -71,6 +71,24 @@ def test_the_actor_steps_every_policy_delay_updates_of_each_subtask():
     assert ag.steps == [3, 3]
 
 
+def test_with_polyak_every_actor_step_the_targets_move_on_the_delayed_steps_only():
+    """RHER's multi-object TD3: Polyak after every actor step, so every policy_delay-th
+    update, and over both critics as well as the actor."""
+    ag = agent(policy_delay=2, polyak=0.9, polyak_every="actor_step")
+    with torch.no_grad():  # online and target apart, so that an average shows
+        for p in ag.critic2.parameters():
+            p.add_(1.0)
+    rng = np.random.default_rng(3)
+    moved = []
+    for _ in range(4):
+        before = [p.clone() for p in ag.critic2_target.parameters()]
+        info = ag.update(batch(rng), 0)
+        now = list(ag.critic2_target.parameters())
+        moved.append(any(not torch.equal(p, q) for p, q in zip(before, now, strict=True)))
+        assert moved[-1] == ("actor_loss" in info)
+    assert moved == [False, True, False, True]
+
+
 def test_polyak_averages_the_second_critic_and_checkpoints_keep_it():
     ag = agent()
     with torch.no_grad():
