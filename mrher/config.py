@@ -131,6 +131,10 @@ class Config:
     """sges_actor=curriculum: update every subtask at every iteration; False updates only the
     subtasks from the start stage on, as RHER's multi-object code (solved earlier subtasks
     are no longer trained)."""
+    curriculum_repeat_next: bool = False
+    """sges_actor=curriculum: while the start stage is an object's manipulate subtask (that
+    object solved), each iteration gives the next object's reach subtask a second batch, as
+    RHER's multi-object learner samples that stage's buffer twice."""
     explore_decay: bool = False
     """Scale the action noise and the random-action rate by 1 - the acting subtask's test
     success averaged over the last `curriculum_window` epochs (RHER's multi-object code)."""

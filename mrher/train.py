@@ -199,18 +199,29 @@ class Run:
         obs, acts, obs2 = self.buffer.transitions(ep, t)
         return [self.model.train_step(obs, acts, obs2, self.rng) for _ in range(updates)]
 
+    def trained_subtasks(self) -> list[int]:
+        """The subtasks an update iteration trains, in order, one batch each: every subtask
+        (paper Algorithm 1), or with the curriculum and `curriculum_train_all` off those from
+        the start stage on; `curriculum_repeat_next` repeats the reach subtask after a solved
+        object (RHER's multi-object learner)."""
+        start = self.start_stage()
+        order = list(range(0 if self.cfg.curriculum_train_all else start, self.dec.n_subtasks))
+        if self.cfg.curriculum_repeat_next and start % 2 == 1 and start + 1 < order[-1]:
+            # right after its first batch: the joint step still counts as the task's (TD3)
+            order.insert(order.index(start + 1), start + 1)
+        return order
+
     def update(self, log: dict[str, list[float]]) -> int:
-        """N_batch iterations; each updates every subtask once (paper Algorithm 1), or, with
-        the curriculum and `curriculum_train_all` off, the subtasks from the start stage on.
-        With `joint_update` an iteration is one step on those subtasks' batches together.
-        Returns the number of gradient steps made."""
+        """N_batch iterations; each updates the `trained_subtasks` once each, or, with
+        `joint_update`, makes one step on their batches together. Returns the number of
+        gradient steps made."""
         cfg = self.cfg
         extras = registry.extras(cfg)
         real = cfg.batch_size - sum(e.reserve(cfg) for e in extras)
-        first = 0 if cfg.curriculum_train_all else self.start_stage()
+        order = self.trained_subtasks()
         for _ in range(cfg.updates_per_episode):
             batches = []
-            for j in range(first, self.dec.n_subtasks):
+            for j in order:
                 ep, t = self.buffer.sample_index(self.rng, real)
                 self.seen = {e.name: e.before_model(self, ep, t) for e in extras
                              if e.before_model is not None}
@@ -232,8 +243,7 @@ class Run:
                     log[k].append(v)
         if cfg.polyak_every == "trajectory":
             self.agent.update_targets()
-        steps = 1 if cfg.joint_update else self.dec.n_subtasks - first
-        return cfg.updates_per_episode * steps
+        return cfg.updates_per_episode * (1 if cfg.joint_update else len(order))
 
     # --- evaluation -----------------------------------------------------------------------
     def evaluate(self, episodes: int, j: int | None = None,

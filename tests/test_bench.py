@@ -285,7 +285,7 @@ def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
 
     jobs = specs.spec("push2-rher-code")
     base = "investigations/push2-rher-code/"
-    assert [j.label for j in jobs] == [base + "ddpg", base + "td3", base + "td3-rher-nets"]
+    assert [j.label for j in jobs] == [base + "ddpg", base + "td3", base + "td3-rher-learner"]
     for job in jobs:  # each job's own flags, one tiny epoch
         argv = job.argv(tmp_path) + [*TINY, "--epochs", "1", "--episode-steps", "10"]
         assert main(argv) == 0
@@ -297,9 +297,11 @@ def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
         assert cfg["joint_update"] and own[own.index("--batch-size") + 1] == "512"
         assert cfg["terminal_at_goal"]
         assert cfg["learner"] == ("ddpg" if job.label.endswith("ddpg") else "td3")
-        faithful = job.label.endswith("rher-nets")  # RHER's TD3 as written
-        assert (cfg["layers"], cfg["polyak"], cfg["polyak_every"], cfg["actor_penalty"]) == (
-            (2, 0.99, "actor_step", "q") if faithful else (3, 0.95, "trajectory", "action"))
+        faithful = job.label.endswith("rher-learner")  # RHER's TD3 learner as written
+        assert (cfg["layers"], cfg["polyak"], cfg["polyak_every"], cfg["actor_penalty"],
+                cfg["curriculum_repeat_next"]) == (
+            (2, 0.99, "actor_step", "q", True) if faithful
+            else (3, 0.95, "trajectory", "action", False))
 
 
 def test_missing_runs_are_estimated_from_their_algorithm_on_their_task(tmp_path):

@@ -162,7 +162,10 @@ def test_curriculum_acts_from_the_start_stage_or_the_next(dec):
 
 
 @pytest.mark.parametrize("rher_multi", [[], ["--explore-decay", "--random-guides",
-                                               "--reach-test", "moved"]])
+                                               "--reach-test", "moved"],
+                                        ["--learner", "td3", "--joint-update", "--layers", "2",
+                                         "--polyak-every", "actor_step", "--actor-penalty", "q",
+                                         "--curriculum-repeat-next"]])
 def test_a_curriculum_run_logs_its_start_stage_and_resumes_bit_for_bit(tmp_path, rher_multi):
     from conftest import TINY, rows
     from mrher.cli import main
@@ -245,3 +248,30 @@ def test_without_train_all_the_curriculum_stops_training_solved_subtasks(tmp_pat
     for sub in ("reach1", "place1", "reach2"):
         assert first[f"critic_loss_{sub}"] != "nan" and second[f"critic_loss_{sub}"] == "nan"
     assert second["start_stage"] == "3" and second["critic_loss"] != "nan"
+
+
+@pytest.mark.parametrize("train_all,repeat,history,order", [
+    (False, False, [[1.0], [1.0], [0.0], [0.0]], [1, 2, 3]),  # from the start stage on
+    (False, True, [[1.0], [1.0], [0.0], [0.0]], [1, 2, 2, 3]),  # cube 1 solved: reach 2 twice
+    (True, True, [[1.0], [1.0], [0.0], [0.0]], [0, 1, 2, 2, 3]),
+    (False, True, [[1.0], [1.0], [1.0], [0.0]], [2, 3]),  # a reach subtask starts: no repeat
+    (False, True, [[0.0], [0.0], [0.0], [0.0]], [0, 1, 2, 3]),  # nothing solved yet
+    (False, True, [[1.0], [1.0], [1.0], [1.0]], [3]),  # the task alone
+])
+def test_the_trained_subtasks_follow_rhers_multi_object_learner(tmp_path, train_all, repeat,
+                                                                history, order):
+    from collections import defaultdict
+
+    from mrher.config import Config
+    from mrher.train import Run
+
+    cfg = Config(algo="rher", env="Push2", hidden=8, layers=1, batch_size=8,
+                 updates_per_episode=2, episode_steps=10, sges_actor="curriculum",
+                 curriculum_window=1, curriculum_train_all=train_all,
+                 curriculum_repeat_next=repeat, progress=False, tensorboard=False)
+    run = Run(cfg, tmp_path)
+    run.success_history = history
+    assert run.trained_subtasks() == order
+    ep, _, _ = run.collect_episode()
+    run.store(ep)
+    assert run.update(defaultdict(list)) == 2 * len(order)  # one step per batch

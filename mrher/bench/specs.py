@@ -101,18 +101,19 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
         # batches together, HER copies with the next step's goal as episode ends) at its
         # 1.2M-step budget, on DDPG and on TD3. Its batches are 2,048
         # per subtask; 512 keeps a step's cost that of our four 256-row steps on this CPU
-        # (docs/investigations/README.md, "Push2"). The third arm is RHER's TD3 as written:
-        # 2 x 256 networks, Polyak 0.99 after every actor step, the L2 term on Q, not the action
+        # (docs/investigations/README.md, "Push2"). The third arm is RHER's TD3 learner as
+        # written: 2 x 256 networks, Polyak 0.99 after every actor step, the L2 term on Q, not
+        # the action, and the reach subtask after a solved object sampled twice
         rher_code = (("episode_steps", "60"), ("epochs", "400"), ("sges_actor", "curriculum"),
                      ("reach_test", "moved"), ("explore_decay", None), ("random_guides", None),
                      ("no_curriculum_train_all", None), ("joint_update", None),
                      ("batch_size", "512"), ("terminal_at_goal", None))
         td3 = (("learner", "td3"),)
-        rher_nets = (("layers", "2"), ("polyak", "0.99"), ("polyak_every", "actor_step"),
-                     ("actor_penalty", "q"))
+        rher_td3 = (("layers", "2"), ("polyak", "0.99"), ("polyak_every", "actor_step"),
+                    ("actor_penalty", "q"), ("curriculum_repeat_next", None))
         base = "investigations/push2-rher-code/"
         return [Job(base + lab, "rher", "Push2", s, rher_code + extra)
-                for lab, extra in (("ddpg", ()), ("td3", td3), ("td3-rher-nets", td3 + rher_nets))
+                for lab, extra in (("ddpg", ()), ("td3", td3), ("td3-rher-learner", td3 + rher_td3))
                 for s in seeds[:1]]
     if name == "iher-screen":
         # IHER's curiosity with the error measured before the models' update: at scale 0.05
