@@ -217,6 +217,12 @@ class DDPG:
             p.requires_grad_(False)
         self.tracked.append((net, target))
 
+    def end_trajectory(self) -> None:
+        """After a trajectory's updates: the targets' Polyak average, unless `polyak_every`
+        averages them after every actor step instead (`actor_step`)."""
+        if self.cfg.polyak_every == "trajectory":
+            self.update_targets()
+
     @torch.no_grad()
     def update_targets(self) -> None:
         """Polyak averaging of every tracked target: once per trajectory (baselines, the

@@ -241,8 +241,7 @@ class Run:
             if batches:  # the joint step's losses are logged as the task's
                 for k, v in self.agent.update_joint(batches).items():
                     log[k].append(v)
-        if cfg.polyak_every == "trajectory":
-            self.agent.update_targets()
+        self.agent.end_trajectory()
         return cfg.updates_per_episode * (1 if cfg.joint_update else len(order))
 
     # --- evaluation -----------------------------------------------------------------------

@@ -4,6 +4,7 @@ RHER's multi-object Q penalty), the GCSL mask, Polyak averaging and when it happ
 from __future__ import annotations
 
 import copy
+from collections import defaultdict
 
 import numpy as np
 import pytest
@@ -206,6 +207,5 @@ def test_a_run_averages_once_per_trajectory_or_once_per_actor_step(tmp_path, eve
         average()
 
     run.agent.update_targets = counted
-    from collections import defaultdict
     run.update(defaultdict(list))
     assert count == calls

@@ -3,6 +3,8 @@ FR's per-object reset, on hand-built observations (N = 2)."""
 
 from __future__ import annotations
 
+from collections import defaultdict
+
 import numpy as np
 import pytest
 
@@ -260,8 +262,6 @@ def test_without_train_all_the_curriculum_stops_training_solved_subtasks(tmp_pat
 ])
 def test_the_trained_subtasks_follow_rhers_multi_object_learner(tmp_path, train_all, repeat,
                                                                 history, order):
-    from collections import defaultdict
-
     from mrher.config import Config
     from mrher.train import Run
 
