@@ -96,10 +96,16 @@ def test_specs_name_every_paper_cell():
     five = {("rher", e) for e in ("FetchPush", "FetchPickAndPlace")} | {
         ("mrher", e) for e in ("FetchPush", "FetchPickAndPlace")} | {("iher", "FetchPush")}
     assert all(s == ({0, 1, 2, 3, 4} if cell in five else {0, 1}) for cell, s in seeds.items())
-    fig4 = {j.label for j in specs.spec("fig4")}
-    assert fig4 == {"mrher-n1", "mrher", "mrher-n5", "mrher-n7"}
-    assert {j.label for j in specs.spec("fig5")} == {"mrher", "rher", "ddpg-fr", "rher-mbr",
-                                                     "rher-eps0.05"}
+    fig4 = {(j.label, j.env, j.seed) for j in specs.spec("fig4")}
+    assert {lab for lab, _, _ in fig4} == {"mrher-n1", "mrher", "mrher-n5", "mrher-n7"}
+    # 2 seeds per horizon, but n = 3 on PickAndPlace is Table 1's cell: its 5
+    assert {s for lab, e, s in fig4 if (lab, e) == ("mrher-n5", "Drawer")} == {0, 1}
+    assert {s for lab, e, s in fig4 if (lab, e) == ("mrher", "FetchPickAndPlace")} == set(
+        range(5))
+    assert len(fig4) == len(specs.spec("fig4")) == 19
+    fig5 = specs.spec("fig5")
+    assert {j.label for j in fig5} == {"mrher", "rher", "ddpg-fr", "rher-mbr", "rher-eps0.05"}
+    assert {j.seed for j in fig5} == {0, 1} and len(fig5) == 10
     control = specs.spec("control")
     assert {(j.label, j.env) for j in control} == {("rher-eps0.05", "FetchPush"),
                                                    ("rher-eps0.05", "FetchPickAndPlace")}
@@ -152,7 +158,7 @@ def test_smoke_sweep_local_then_table_and_plot(tmp_path, capsys):
     for algo in ("her", "rher", "mrher"):
         assert f"| {algo} | FetchPush | 2 |" in text
     assert "Cells of Table 1 still missing" in text and "mrher FetchPickAndPlace seed 4" in text
-    assert "| `fig5` | 25 |" in text  # no fig5 run exists yet: all 5 x 5 left
+    assert "| `fig5` | 10 |" in text  # no fig5 run exists yet: all 5 arms x 2 seeds left
     assert main(["plot", str(root), "--out", str(tmp_path / "figs")]) == 0
     assert (tmp_path / "figs" / "FetchPush.png").read_bytes()[:4] == b"\x89PNG"
 

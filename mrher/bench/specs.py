@@ -63,20 +63,20 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
                 + _grid(("her",), both, two) + _grid(("iher",), ("FetchPickAndPlace",), two))
     if name == "fig3":
         # at least 2 seeds per curve, and Table 1's 5 where the cell is one of its
-        jobs = {j.run_dir(Path(".")): j for j in _grid(FIG3_ALGOS, envs4, seeds[:2])}
-        jobs.update({j.run_dir(Path(".")): j for j in spec("table1", seeds)})
-        return list(jobs.values())
+        return _merged(_grid(FIG3_ALGOS, envs4, seeds[:2]), spec("table1", seeds))
     if name == "fig4":
+        # 2 seeds per n (the figure compares FR's horizons, not the relay with its baselines);
+        # n = 3 is the default: those runs are plain `mrher`, and on PickAndPlace Table 1's 5
         jobs = []
-        for n in (1, 3, 5, 7):  # n = 3 is the default: those runs are plain `mrher`
-            jobs += _grid(("mrher",), ("FetchPickAndPlace", "Drawer"), seeds,
+        for n in (1, 3, 5, 7):
+            jobs += _grid(("mrher",), ("FetchPickAndPlace", "Drawer"), seeds[:2],
                           (("rollout_steps", str(n)),) if n != 3 else (),
                           tag=f"-n{n}" if n != 3 else "")
-        return jobs
+        return _merged(jobs, spec("table1", seeds))
     if name == "fig5":
-        # with the control beside plain rher: the only other "no FR" arm differs from MRHER
-        # in its random-action rate too
-        return _grid(ABLATIONS, ("Drawer",), seeds) + control(("Drawer",), seeds)
+        # 2 seeds per arm, with the control beside plain rher: the only other "no FR" arm
+        # differs from MRHER in its random-action rate too
+        return _grid(ABLATIONS, ("Drawer",), seeds[:2]) + control(("Drawer",), seeds[:2])
     if name == "control":
         return control(("FetchPush", "FetchPickAndPlace"), seeds)
     if name == "fr-reset":
@@ -127,6 +127,14 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
         return [Job(base + lab, "iher", "FetchPush", s, o) for lab, o in screened.items()
                 for s in two]
     raise KeyError(name)
+
+
+def _merged(jobs: list[Job], table1: list[Job]) -> list[Job]:
+    """`jobs`, with Table 1's seeds added to the cells they share with it (one job per run)."""
+    cells = {(j.label, j.env) for j in jobs}
+    out = {j.run_dir(Path(".")): j for j in jobs}
+    out.update({j.run_dir(Path(".")): j for j in table1 if (j.label, j.env) in cells})
+    return list(out.values())
 
 
 def control(envs, seeds) -> list[Job]:
