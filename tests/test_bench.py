@@ -110,9 +110,10 @@ def test_specs_name_every_paper_cell():
     assert {(j.label, j.env) for j in control} == {("rher-eps0.05", "FetchPush"),
                                                    ("rher-eps0.05", "FetchPickAndPlace")}
     assert len(control) == 10 and "--random-eps" in control[0].argv(specs.Path("r"))
-    fr = specs.spec("fr-reset", seeds=(0, 1))
+    fr = specs.spec("fr-reset")
     assert {(j.label, dict(j.overrides)["fr_reset_threshold"]) for j in fr} == {
         ("mrher-noreset", "-1"), ("mrher-reset5mm", "0.005")}
+    assert {j.seed for j in fr} == {0, 1} and len(fr) == 4
     assert "--fr-reset-threshold" in fr[0].argv(specs.Path("r"))
     fig3 = {(j.algo, j.env, j.seed) for j in specs.spec("fig3")}
     assert {(a, e) for a, e, _ in fig3} == {(a, e) for a in specs.FIG3_ALGOS for e in (

@@ -82,9 +82,10 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
     if name == "fr-reset":
         # our ablation of eq. 4.4 (docs/investigations): on FetchPush the 5 cm reset turns
         # almost every FR goal back into phi(s_k); no reset, and a 5 mm one, beside plain mrher
+        # (2 seeds each, as the evidence issue asks)
         jobs = []
         for tag, d in FR_RESET.items():
-            jobs += _grid(("mrher",), ("FetchPush",), seeds, (("fr_reset_threshold", d),),
+            jobs += _grid(("mrher",), ("FetchPush",), seeds[:2], (("fr_reset_threshold", d),),
                           tag=f"-{tag}")
         return jobs
     if name == "multi":
