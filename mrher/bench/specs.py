@@ -140,7 +140,8 @@ def _merged(jobs: list[Job], table1: list[Job]) -> list[Job]:
 
 def control(envs, seeds) -> list[Job]:
     """`rher-eps0.05`: RHER at MRHER's random-action rate (5% instead of 20%), the "no FR" arm
-    at MRHER's exploration (our finding: MRHER's lead on PickAndPlace is this rate)."""
+    at MRHER's exploration: it tells FR's share of MRHER's margin from the rate's
+    (docs/investigations/README.md, FetchPickAndPlace)."""
     return _grid(("rher",), envs, seeds, (("random_eps", "0.05"),), tag="-eps0.05")
 
 
