@@ -191,8 +191,9 @@ class Config:
     # --- numerics --------------------------------------------------------------------------
     precision: str = "bf16"
     """fp32 | bf16: the hidden layers of actor, critic and dynamics models multiply in
-    bfloat16 (AMX), from copies of fp32 master weights; optimizers, targets, losses and
-    normalizers stay fp32 (mrher/nets.py). Runs made before this field existed are fp32."""
+    bfloat16 (AMX; emulated at about fp32's speed on CPUs without native bf16), from copies
+    of fp32 master weights; optimizers, targets, losses and normalizers stay fp32
+    (mrher/nets.py). Runs made before this field existed are fp32."""
     flush_denormals: bool = True
     """Flush denormal floats to zero (CPU FTZ/DAZ): Adam's moments of rarely-active weights
     decay into denormals, on which the CPU is many times slower (results/benchmarks). Runs

@@ -3,7 +3,8 @@
 Two precisions (`Config.precision`):
 - fp32: every layer in float32. `Dense` and `FusedAdam` give bit-identical numbers to
   `nn.Linear` and `torch.optim.Adam(fused=True)` (tests/test_nets.py checks it).
-- bf16: the hidden layers multiply in bfloat16, which CPUs with AMX run several times faster.
+- bf16: the hidden layers multiply in bfloat16, which CPUs with AMX run several times faster
+  (CPUs without native bf16 get the same arithmetic, emulated at about fp32's speed).
   The fp32 weights stay the master copy: Adam and Polyak averaging act on them, and the bf16
   copies are refreshed once per optimizer step (`MLP.sync`), not cast at every call. The
   output layer stays fp32, so Q values, actions and predicted deltas (what losses, targets
@@ -37,18 +38,39 @@ class Dense(nn.Linear):
         return torch.mm(x, self.weight.t()).add_(self.bias)
 
 
+# Whether oneDNN multiplies bf16 on this CPU (AVX-512 or AMX). Elsewhere (AVX2 only) torch's
+# bf16 matmul falls back to a scalar kernel about 18x slower than fp32, and the fused kernel
+# below does not exist, so the bf16 path emulates: the bf16 operands are widened, multiplied
+# in fp32 and the product rounded once to bf16. That is oneDNN's arithmetic (a product of two
+# bf16 numbers is exact in fp32, sums accumulate in fp32, the output is rounded once), so a
+# run keeps its numerics on either kind of CPU and only the summation order differs, as it
+# does between any two GEMM kernels.
+NATIVE_BF16 = bool(torch.backends.mkldnn.is_available()
+                   and hasattr(torch.ops.mkldnn, "_linear_pointwise")
+                   and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+def _mm_native(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    return torch.mm(a, b)
+
+
+def _mm_emulated(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    return torch.mm(a.float(), b.float()).to(LOW)
+
+
 def _linear_relu_fused(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     # oneDNN's linear with the bias add and ReLU fused into the multiply: one pass over the
     # output instead of three (bf16 elementwise passes cost a third of a multiply each)
     return torch.ops.mkldnn._linear_pointwise(x, w, b, "relu", [], "")
 
 
-def _linear_relu_eager(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    return torch.mm(x, w.t()).add_(b).relu_()
+def _linear_relu_emulated(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    # as the fused kernel: bias and ReLU on the fp32 accumulator, one rounding to bf16
+    return torch.mm(x.float(), w.float().t()).add_(b.float()).relu_().to(LOW)
 
 
-_linear_relu = (_linear_relu_fused if torch.backends.mkldnn.is_available()
-                and hasattr(torch.ops.mkldnn, "_linear_pointwise") else _linear_relu_eager)
+_mm_low = _mm_native if NATIVE_BF16 else _mm_emulated
+_linear_relu = _linear_relu_fused if NATIVE_BF16 else _linear_relu_emulated
 
 
 class _LowPrecisionMLP(torch.autograd.Function):
@@ -82,10 +104,10 @@ class _LowPrecisionMLP(torch.autograd.Function):
         for layer in range(len(low) // 2 - 1, -1, -1):
             g = torch.ops.aten.threshold_backward(g, hs[layer + 1], 0)
             if weights:
-                grads[2 * layer] = g.t().mm(hs[layer]).float()
+                grads[2 * layer] = _mm_low(g.t(), hs[layer]).float()
                 grads[2 * layer + 1] = g.sum(0).float()
             if layer > 0 or ctx.needs_input_grad[0]:
-                g = g.mm(low[2 * layer])
+                g = _mm_low(g, low[2 * layer])
         dx = g.float() if ctx.needs_input_grad[0] else None
         return (dx, None, *grads, *out_grads)
 

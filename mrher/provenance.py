@@ -24,10 +24,31 @@ def versions() -> dict[str, str]:
         out["mrher"] = version("mrher")
     except Exception:
         pass
+    out["cpu"] = cpu()
     commit = git_commit()
     if commit:
         out["mrher_commit"] = commit
     return out
+
+
+def cpu() -> str:
+    """The CPU's model name, its vector extension as torch sees it, and whether bf16 multiplies
+    are native or emulated here (mrher/nets.py): a run resumed on another kind of CPU keeps
+    its numerics but not its bit-for-bit trajectory."""
+    import torch
+
+    from mrher.nets import NATIVE_BF16
+
+    name = platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                name = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    bf16 = "native" if NATIVE_BF16 else "emulated"
+    return f"{name} ({torch.backends.cpu.get_cpu_capability()}, bf16 {bf16})"
 
 
 def git_commit() -> str | None:
@@ -48,15 +69,19 @@ def git_commit() -> str | None:
 
 
 def note_resume(run_dir: Path) -> None:
-    """Record in versions.json the commit a resumed run continues with, when it changed."""
-    path, commit = run_dir / "versions.json", git_commit()
+    """Record in versions.json the commit and the CPU a resumed run continues with, when they
+    changed (records older than the "cpu" key name no CPU, so their first resume adds one)."""
+    path = run_dir / "versions.json"
     try:
         record = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return
-    seen = [record.get("mrher_commit"), *record.get("resumed_with", [])]
-    if commit and commit not in seen:
-        record["resumed_with"] = [*record.get("resumed_with", []), commit]
+    before = dict(record)
+    for key, first, value in (("resumed_with", "mrher_commit", git_commit()),
+                              ("resumed_on", "cpu", cpu())):
+        if value and value not in [record.get(first), *record.get(key, [])]:
+            record[key] = [*record.get(key, []), value]
+    if record != before:
         path.write_text(json.dumps(record, indent=2) + "\n")
 
 

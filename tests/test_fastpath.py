@@ -49,13 +49,37 @@ def test_hand_written_backward_is_autograds_when_the_low_precision_is_fp32(monke
     """The bf16 path's forward and backward, run with fp32 as its 'low' precision, give
     exactly autograd's gradients: the formulas are right, what remains in bf16 is rounding."""
     monkeypatch.setattr(nets, "LOW", torch.float32)
-    monkeypatch.setattr(nets, "_linear_relu", nets._linear_relu_eager)
+    monkeypatch.setattr(nets, "_linear_relu", nets._linear_relu_emulated)
     torch.manual_seed(1)
     net, ref = mlp(10, 3, 64, 3, "bf16"), mlp(10, 3, 64, 3, "fp32")
     ref.load_state_dict(net.state_dict())
     x = torch.randn(128, 10)
     for g, r in zip(_grads(net, x), _grads(ref, x), strict=True):
         assert torch.equal(g, r)
+
+
+def _within_a_bf16_ulp(a: torch.Tensor, b: torch.Tensor) -> bool:
+    # one bf16 ulp relative (8 bits of mantissa); the absolute term covers sums that cancel
+    # to near zero, where fp32's accumulated error is larger than the result's own ulp
+    return torch.allclose(a.float(), b.float(), rtol=2.0**-8, atol=1e-5)
+
+
+def test_emulated_bf16_is_onednns_arithmetic_with_one_rounding():
+    """On CPUs without native bf16 the multiplies are widened to fp32 and rounded once. The
+    products of bf16 numbers are exact in fp32, so the result is the exactly rounded one up to
+    the summation order: within one bf16 ulp of a float64 reference (and of oneDNN's own
+    kernels where this CPU has them)."""
+    torch.manual_seed(3)
+    x, w = torch.randn(64, 96).bfloat16(), torch.randn(128, 96).bfloat16()
+    b = torch.randn(128).bfloat16()
+    exact = (x.double() @ w.double().t() + b.double()).relu().to(torch.bfloat16)
+    ours = nets._linear_relu_emulated(x, w, b)
+    assert ours.dtype == torch.bfloat16 and _within_a_bf16_ulp(ours, exact)
+    product = nets._mm_emulated(x, w.t())
+    assert _within_a_bf16_ulp(product, (x.double() @ w.double().t()).to(torch.bfloat16))
+    if nets.NATIVE_BF16:
+        assert _within_a_bf16_ulp(nets._linear_relu_fused(x, w, b), ours)
+        assert _within_a_bf16_ulp(nets._mm_native(x, w.t()), product)
 
 
 def test_bf16_gradients_follow_the_fp32_ones():

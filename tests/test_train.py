@@ -16,6 +16,7 @@ import torch
 
 import mrher
 from conftest import TINY, rows
+from mrher import provenance
 from mrher.algos import ALGOS
 from mrher.cli import main
 from mrher.train import Run
@@ -92,6 +93,18 @@ def test_resume_equals_uninterrupted(tmp_path, algo, env):
     if (Path(mrher.__file__).parent.parent / ".git").exists():
         assert len(versions["mrher_commit"].split("-")[0]) == 40
         assert "resumed_with" not in versions  # resumed with the same code
+    assert versions["cpu"] == provenance.cpu() and "resumed_on" not in versions
+
+
+def test_a_resume_on_another_cpu_or_commit_is_on_record(tmp_path):
+    (tmp_path / "versions.json").write_text(json.dumps(
+        {"torch": "2.13.0", "mrher_commit": "a" * 40, "cpu": "Another CPU (AVX512, bf16 native)"}))
+    provenance.note_resume(tmp_path)
+    provenance.note_resume(tmp_path)  # the same CPU and commit again: recorded once
+    record = json.loads((tmp_path / "versions.json").read_text())
+    assert record["resumed_on"] == [provenance.cpu()]
+    commit = provenance.git_commit()
+    assert record.get("resumed_with") == ([commit] if commit else None)
 
 
 def test_sigkill_mid_epoch_loses_at_most_that_epoch(tmp_path):
