@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from mrher import provenance
 from mrher.config import resolve
 from mrher.nets import PRECISIONS, FusedAdam
 from mrher.relabel import sample_batch
@@ -304,8 +304,8 @@ def main() -> None:
     import tempfile
 
     episodes = 10 if args.quick else 50
-    res: dict = {"torch_threads": torch.get_num_threads(), "cpu": platform.processor() or
-                 platform.machine(), "quick": args.quick, "epoch_trajectories": episodes}
+    res: dict = {"torch_threads": torch.get_num_threads(), "cpu": provenance.cpu(),
+                 "quick": args.quick, "epoch_trajectories": episodes}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         for prec in PRECISIONS:
@@ -354,8 +354,8 @@ def report(res: dict) -> str:
 
     md = [
         "# Throughput (one process, one torch thread)", "",
-        "Made by `python benchmarks/throughput.py`; numbers from one run on this machine, both "
-        "paths with denormals flushed (training's mode).", "",
+        "Made by `python benchmarks/throughput.py`; numbers from one run on this machine "
+        f"({res['cpu']}), both paths with denormals flushed (training's mode).", "",
         "| measure | fp32 | bf16 (default) | bf16 / fp32 |", "|---|---|---|---|",
         row("one DDPG update, batch 256", "update_ms"),
         row(f"its {fp['n_matmuls']} matrix multiplies alone, in the path's precision "

@@ -61,6 +61,15 @@ def _lock(run_dir: Path):
     return f
 
 
+def _note_emulated_bf16(precision: str) -> None:
+    from mrher import nets
+
+    if precision == "bf16" and not nets.NATIVE_BF16:
+        print("note: this CPU has no native bf16 multiply (no AVX-512 or AMX), so bf16 is "
+              "emulated in fp32, slower than --precision fp32; it keeps the numerics of the "
+              "committed bf16 results (docs/fast-path.md)", file=sys.stderr)
+
+
 def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
     from mrher import checkpoint
     from mrher.train import Run
@@ -90,6 +99,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
                               f"--resume {run_dir}, or pick another --out")
         (run_dir / "command.txt").write_text("mrher " + shlex.join(argv) + "\n")
         run = Run(cfg, run_dir)
+    _note_emulated_bf16(cfg.precision)
     run.train()
     lock.close()
     print(f"{cfg.algo} {cfg.env} seed {cfg.seed}: {run.epoch} epochs, {run.env_steps} env steps"

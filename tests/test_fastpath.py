@@ -131,6 +131,18 @@ def test_precision_is_recorded_and_kept_on_resume(tmp_path, capsys):
     assert "fp16" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("native", [True, False])
+def test_bf16_on_a_cpu_without_native_bf16_says_so(tmp_path, capsys, monkeypatch, native):
+    from conftest import TINY
+
+    monkeypatch.setattr(nets, "NATIVE_BF16", native)
+    args = ["--algo", "her", "--env", "FetchReach", "--epochs", "1", *TINY]
+    assert main(["train", "--out", str(tmp_path / "bf16"), "--precision", "bf16", *args]) == 0
+    assert ("no native bf16" in capsys.readouterr().err) == (not native)
+    assert main(["train", "--out", str(tmp_path / "fp32"), "--precision", "fp32", *args]) == 0
+    assert "no native bf16" not in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("name", ["FetchPush", "Drawer"])
 def test_cached_robot_observation_equals_gymnasium_robotics_own(name):
     from mrher.envs import make_env
