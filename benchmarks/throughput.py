@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mrher import provenance
+from mrher import nets, provenance
 from mrher.config import resolve
 from mrher.nets import PRECISIONS, FusedAdam
 from mrher.relabel import sample_batch
@@ -112,18 +112,22 @@ def bench_update(tmp: Path, quick: bool, precision: str) -> dict:
         run.agent.update(next(batches), 0)
 
     inp = run.agent.actor.net[0].in_features
-    dtype = torch.bfloat16 if precision == "bf16" else torch.float32
     shapes = update_matmuls(inp, run.act_dim)
     # the products with the operands laid out as backprop has them: weights are stored
     # (out, in), so the forward multiplies by W^T and the weight gradient is g^T x
     mats = [(torch.randn(m, k), torch.randn(n, k).t()) if kind == "fwd" else
             (torch.randn(k, m).t(), torch.randn(k, n)) if kind == "dW" else
             (torch.randn(m, k), torch.randn(k, n)) for m, k, n, kind in shapes]
-    mats = [(a.to(dtype), b.to(dtype)) for a, b in mats]
+    # bf16: the path's own multiply on bf16 values as the path holds them (bf16 on AMX, or
+    # fp32 tensors of bf16 values, rounded after the product, where bf16 is emulated)
+    mm_fn = nets._mm_low if precision == "bf16" else torch.mm
+    if precision == "bf16":
+        mats = [(a.to(torch.bfloat16).to(nets.HELD), b.to(torch.bfloat16).to(nets.HELD))
+                for a, b in mats]
 
     def matmuls():
         for a, b in mats:
-            torch.mm(a, b)
+            mm_fn(a, b)
 
     upd = best_ms(update, reps, inner)
     mm = best_ms(matmuls, reps, inner)

@@ -39,15 +39,25 @@ class Dense(nn.Linear):
 
 
 # Whether oneDNN multiplies bf16 on this CPU (AVX-512 or AMX). Elsewhere (AVX2 only) torch's
-# bf16 matmul falls back to a scalar kernel about 18x slower than fp32, and the fused kernel
-# below does not exist, so the bf16 path emulates: the bf16 operands are widened, multiplied
-# in fp32 and the product rounded once to bf16. That is oneDNN's arithmetic (a product of two
-# bf16 numbers is exact in fp32, sums accumulate in fp32, the output is rounded once), so a
-# run keeps its numerics on either kind of CPU and only the summation order differs, as it
-# does between any two GEMM kernels.
+# bf16 matmul falls back to a scalar kernel about 11x slower than fp32, and the fused kernel
+# below does not exist, so the bf16 path emulates: its bf16 values are held in fp32 tensors
+# (`HELD`), multiplied in fp32 and each product rounded once to bf16. That is oneDNN's
+# arithmetic (a product of two bf16 numbers is exact in fp32, sums accumulate in fp32, the
+# output is rounded once), so a run keeps its numerics on either kind of CPU and only the
+# summation order differs, as it does between any two GEMM kernels. Holding them in fp32
+# rather than widening bf16 operands at every multiply saves a pass over each operand.
 NATIVE_BF16 = bool(torch.backends.mkldnn.is_available()
                    and hasattr(torch.ops.mkldnn, "_linear_pointwise")
                    and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+HELD = LOW if NATIVE_BF16 else torch.float32
+
+
+def _round_native(t: torch.Tensor) -> torch.Tensor:
+    return t.to(LOW)
+
+
+def _round_emulated(t: torch.Tensor) -> torch.Tensor:
+    return t.to(LOW).to(torch.float32)
 
 
 def _mm_native(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -55,7 +65,11 @@ def _mm_native(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 
 def _mm_emulated(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    return torch.mm(a.float(), b.float()).to(LOW)
+    return _round_emulated(torch.mm(a, b))
+
+
+def _sum_emulated(g: torch.Tensor) -> torch.Tensor:
+    return _round_emulated(g.sum(0))
 
 
 def _linear_relu_fused(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -66,11 +80,16 @@ def _linear_relu_fused(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> tor
 
 def _linear_relu_emulated(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     # as the fused kernel: bias and ReLU on the fp32 accumulator, one rounding to bf16
-    return torch.mm(x.float(), w.float().t()).add_(b.float()).relu_().to(LOW)
+    return _round_emulated(torch.mm(x, w.t()).add_(b).relu_())
 
 
-_mm_low = _mm_native if NATIVE_BF16 else _mm_emulated
-_linear_relu = _linear_relu_fused if NATIVE_BF16 else _linear_relu_emulated
+# the bf16 path's operations on held values: round to bf16, multiply, bias gradient, layer
+if NATIVE_BF16:
+    _round, _mm_low, _sum_low, _linear_relu = (_round_native, _mm_native,
+                                               lambda g: g.sum(0), _linear_relu_fused)
+else:
+    _round, _mm_low, _sum_low, _linear_relu = (_round_emulated, _mm_emulated, _sum_emulated,
+                                               _linear_relu_emulated)
 
 
 class _LowPrecisionMLP(torch.autograd.Function):
@@ -84,7 +103,7 @@ class _LowPrecisionMLP(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x: torch.Tensor, net: MLP, *masters: torch.Tensor) -> torch.Tensor:
         low, (out_w, out_b) = net.low, masters[-2:]
-        hs = [x.to(LOW)]
+        hs = [_round(x)]
         for i in range(0, len(low), 2):
             hs.append(_linear_relu(hs[-1], low[i], low[i + 1]))
         h = hs[-1].float()
@@ -100,12 +119,12 @@ class _LowPrecisionMLP(torch.autograd.Function):
         weights = ctx.needs_input_grad[2]
         grads: list[torch.Tensor | None] = [None] * len(low)
         out_grads = [gy.t().mm(ctx.h), gy.sum(0)] if weights else [None, None]
-        g = gy.mm(out_w).to(LOW)
+        g = _round(gy.mm(out_w))
         for layer in range(len(low) // 2 - 1, -1, -1):
             g = torch.ops.aten.threshold_backward(g, hs[layer + 1], 0)
             if weights:
                 grads[2 * layer] = _mm_low(g.t(), hs[layer]).float()
-                grads[2 * layer + 1] = g.sum(0).float()
+                grads[2 * layer + 1] = _sum_low(g).float()
             if layer > 0 or ctx.needs_input_grad[0]:
                 g = _mm_low(g, low[2 * layer])
         dx = g.float() if ctx.needs_input_grad[0] else None
@@ -135,10 +154,11 @@ class MLP(nn.Sequential):
         # (the Parameter objects never change: loads copy into them)
         self._masters = list(self.parameters())
         self._hidden = [p for m in self.dense()[:-1] for p in (m.weight, m.bias)]
-        # bf16 copies of the hidden layers' (weight, bias), flat, refreshed by `sync`
+        # bf16 copies of the hidden layers' (weight, bias), flat, refreshed by `sync` (held in
+        # `HELD`: bf16, or fp32 where bf16 is emulated)
         self.low: list[torch.Tensor] = []
         if precision == "bf16":
-            self.low = [p.detach().to(LOW) for p in self._hidden]
+            self.low = [_round(p.detach()) for p in self._hidden]
             self.register_load_state_dict_post_hook(lambda module, _keys: module.sync())
 
     def dense(self) -> list[Dense]:
@@ -162,7 +182,7 @@ class MLP(nn.Sequential):
             return _LowPrecisionMLP.apply(x, self, *params)
         n = x.shape[0]
         rows = n if n <= ROW_BUCKET else -(-n // ROW_BUCKET) * ROW_BUCKET
-        h, low = x.to(LOW), self.low
+        h, low = _round(x), self.low
         if rows != n:
             h = torch.nn.functional.pad(h, (0, 0, 0, rows - n))
         for i in range(0, len(low), 2):
@@ -172,8 +192,10 @@ class MLP(nn.Sequential):
     @torch.no_grad()
     def sync(self) -> None:
         """Refresh the bf16 copies from the fp32 masters."""
-        if self.low:
-            torch._foreach_copy_(self.low, self._hidden)
+        if self.low and self.low[0].dtype == LOW:
+            torch._foreach_copy_(self.low, self._hidden)  # the copy rounds
+        elif self.low:
+            torch._foreach_copy_(self.low, [p.to(LOW) for p in self._hidden])
 
 
 def mlp(inp: int, out: int, hidden: int, layers: int, precision: str = "fp32") -> MLP:

@@ -20,7 +20,8 @@ def test_bf16_mlp_trains_fp32_masters_and_refreshes_its_copies_once_per_step():
     ref = mlp(13, 4, 64, 3, "fp32")
     ref.load_state_dict(net.state_dict())
     assert all(p.dtype == torch.float32 for p in net.parameters())
-    assert all(w.dtype == torch.bfloat16 for w in net.low) and len(net.low) == 6
+    # bf16 values, held as bf16 or (where bf16 is emulated) as fp32
+    assert all(w.dtype == nets.HELD for w in net.low) and len(net.low) == 6
     x = torch.randn(32, 13)
     out, out32 = net(x), ref(x)
     assert out.dtype == torch.float32  # the output layer is fp32
@@ -33,10 +34,10 @@ def test_bf16_mlp_trains_fp32_masters_and_refreshes_its_copies_once_per_step():
     # the masters moved, and the copies are the new masters rounded to bf16
     assert all(not torch.equal(a, b) for a, b in zip(before, net.hidden_params(), strict=True))
     for w, m in zip(net.low, net.hidden_params(), strict=True):
-        assert torch.equal(w, m.detach().to(torch.bfloat16))
+        assert torch.equal(w, m.detach().to(torch.bfloat16).to(nets.HELD))
     # loading fp32 weights refreshes the copies too
     net.load_state_dict(ref.state_dict())
-    assert torch.equal(net.low[0], ref[0].weight.detach().to(torch.bfloat16))
+    assert torch.equal(net.low[0], ref[0].weight.detach().to(torch.bfloat16).to(nets.HELD))
 
 
 def _grads(net, x):
@@ -65,17 +66,19 @@ def _within_a_bf16_ulp(a: torch.Tensor, b: torch.Tensor) -> bool:
 
 
 def test_emulated_bf16_is_onednns_arithmetic_with_one_rounding():
-    """On CPUs without native bf16 the multiplies are widened to fp32 and rounded once. The
-    products of bf16 numbers are exact in fp32, so the result is the exactly rounded one up to
-    the summation order: within one bf16 ulp of a float64 reference (and of oneDNN's own
-    kernels where this CPU has them)."""
+    """On CPUs without native bf16 the bf16 values are held in fp32, multiplied in fp32 and
+    rounded once. The products of bf16 numbers are exact in fp32, so the result is the
+    exactly rounded one up to the summation order: within one bf16 ulp of a float64
+    reference (and of oneDNN's own kernels where this CPU has them)."""
     torch.manual_seed(3)
     x, w = torch.randn(64, 96).bfloat16(), torch.randn(128, 96).bfloat16()
     b = torch.randn(128).bfloat16()
     exact = (x.double() @ w.double().t() + b.double()).relu().to(torch.bfloat16)
-    ours = nets._linear_relu_emulated(x, w, b)
-    assert ours.dtype == torch.bfloat16 and _within_a_bf16_ulp(ours, exact)
-    product = nets._mm_emulated(x, w.t())
+    ours = nets._linear_relu_emulated(x.float(), w.float(), b.float())
+    # fp32 holding bf16 values: rounding it again changes nothing
+    assert ours.dtype == torch.float32 and torch.equal(ours, nets._round_emulated(ours))
+    assert _within_a_bf16_ulp(ours, exact)
+    product = nets._mm_emulated(x.float(), w.float().t())
     assert _within_a_bf16_ulp(product, (x.double() @ w.double().t()).to(torch.bfloat16))
     if nets.NATIVE_BF16:
         assert _within_a_bf16_ulp(nets._linear_relu_fused(x, w, b), ours)
@@ -138,9 +141,9 @@ def test_bf16_on_a_cpu_without_native_bf16_says_so(tmp_path, capsys, monkeypatch
     monkeypatch.setattr(nets, "NATIVE_BF16", native)
     args = ["--algo", "her", "--env", "FetchReach", "--epochs", "1", *TINY]
     assert main(["train", "--out", str(tmp_path / "bf16"), "--precision", "bf16", *args]) == 0
-    assert ("no native bf16" in capsys.readouterr().err) == (not native)
+    assert ("no native bf16" in capsys.readouterr().out) == (not native)
     assert main(["train", "--out", str(tmp_path / "fp32"), "--precision", "fp32", *args]) == 0
-    assert "no native bf16" not in capsys.readouterr().err
+    assert "no native bf16" not in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("name", ["FetchPush", "Drawer"])
