@@ -191,7 +191,7 @@ class Config:
     # --- numerics --------------------------------------------------------------------------
     precision: str = "bf16"
     """fp32 | bf16: the hidden layers of actor, critic and dynamics models multiply in
-    bfloat16 (AMX; emulated at about fp32's speed on CPUs without native bf16), from copies
+    bfloat16 (AMX; emulated in fp32 on CPUs without native bf16), from copies
     of fp32 master weights; optimizers, targets, losses and normalizers stay fp32
     (mrher/nets.py). Runs made before this field existed are fp32."""
     flush_denormals: bool = True

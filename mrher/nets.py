@@ -4,7 +4,7 @@ Two precisions (`Config.precision`):
 - fp32: every layer in float32. `Dense` and `FusedAdam` give bit-identical numbers to
   `nn.Linear` and `torch.optim.Adam(fused=True)` (tests/test_nets.py checks it).
 - bf16: the hidden layers multiply in bfloat16, which CPUs with AMX run several times faster
-  (CPUs without native bf16 get the same arithmetic, emulated at about fp32's speed).
+  (CPUs without native bf16 get the same arithmetic, emulated in fp32).
   The fp32 weights stay the master copy: Adam and Polyak averaging act on them, and the bf16
   copies are refreshed once per optimizer step (`MLP.sync`), not cast at every call. The
   output layer stays fp32, so Q values, actions and predicted deltas (what losses, targets
@@ -39,8 +39,8 @@ class Dense(nn.Linear):
 
 
 # Whether oneDNN multiplies bf16 on this CPU (AVX-512 or AMX). Elsewhere (AVX2 only) torch's
-# bf16 matmul falls back to a scalar kernel about 11x slower than fp32, and the fused kernel
-# below does not exist, so the bf16 path emulates: its bf16 values are held in fp32 tensors
+# bf16 matmul falls back to a kernel many times slower than fp32 (docs/fast-path.md), and the
+# fused kernel below does not exist, so the bf16 path emulates: its bf16 values are held in fp32 tensors
 # (`HELD`), multiplied in fp32 and each product rounded once to bf16. That is oneDNN's
 # arithmetic (a product of two bf16 numbers is exact in fp32, sums accumulate in fp32, the
 # output is rounded once), so a run keeps its numerics on either kind of CPU and only the
