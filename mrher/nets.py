@@ -40,12 +40,12 @@ class Dense(nn.Linear):
 
 # Whether oneDNN multiplies bf16 on this CPU (AVX-512 or AMX). Elsewhere (AVX2 only) torch's
 # bf16 matmul falls back to a kernel many times slower than fp32 (docs/fast-path.md), and the
-# fused kernel below does not exist, so the bf16 path emulates: its bf16 values are held in fp32 tensors
-# (`HELD`), multiplied in fp32 and each product rounded once to bf16. That is oneDNN's
-# arithmetic (a product of two bf16 numbers is exact in fp32, sums accumulate in fp32, the
-# output is rounded once), so a run keeps its numerics on either kind of CPU and only the
-# summation order differs, as it does between any two GEMM kernels. Holding them in fp32
-# rather than widening bf16 operands at every multiply saves a pass over each operand.
+# fused kernel below does not exist, so the bf16 path emulates: its bf16 values are held in
+# fp32 tensors (`HELD`), multiplied in fp32 and each product rounded once to bf16. That is
+# oneDNN's arithmetic (a product of two bf16 numbers is exact in fp32, sums accumulate in
+# fp32, the output is rounded once), so a run keeps its numerics on either kind of CPU and
+# only the summation order differs, as it does between any two GEMM kernels. Holding them in
+# fp32 rather than widening bf16 operands at every multiply saves a pass over each operand.
 NATIVE_BF16 = bool(torch.backends.mkldnn.is_available()
                    and hasattr(torch.ops.mkldnn, "_linear_pointwise")
                    and torch.ops.mkldnn._is_mkldnn_bf16_supported())
