@@ -60,9 +60,11 @@ def test_hand_written_backward_is_autograds_when_the_low_precision_is_fp32(monke
 
 
 def _within_a_bf16_ulp(a: torch.Tensor, b: torch.Tensor) -> bool:
-    # one bf16 ulp relative (8 bits of mantissa); the absolute term covers sums that cancel
-    # to near zero, where fp32's accumulated error is larger than the result's own ulp
-    return torch.allclose(a.float(), b.float(), rtol=2.0**-8, atol=1e-5)
+    # a bf16 ulp is 2^-8 to 2^-7 of the value (8 significant bits), so 2^-7 admits the one-ulp
+    # flips that a different summation order causes at rounding midpoints; the absolute term
+    # covers sums that cancel to near zero, where fp32's accumulated error is larger than the
+    # result's own ulp
+    return torch.allclose(a.float(), b.float(), rtol=2.0**-7, atol=1e-5)
 
 
 def test_emulated_bf16_is_onednns_arithmetic_with_one_rounding():
