@@ -8,7 +8,8 @@ from pathlib import Path
 
 
 def versions() -> dict[str, str]:
-    """Python and package versions, and the git commit of this code when it is a checkout."""
+    """Python and package versions, the CPU, and the git commit of this code when it is a
+    checkout."""
     import gymnasium
     import mujoco
     import numpy
