@@ -120,8 +120,9 @@ def bench_update(tmp: Path, quick: bool, precision: str) -> dict:
             (torch.randn(m, k), torch.randn(k, n)) for m, k, n, kind in shapes]
     # bf16: the path's own multiply on bf16 values as the path holds them (bf16 on AMX, or
     # fp32 tensors of bf16 values, rounded after the product, where bf16 is emulated)
-    mm_fn = nets._mm_low if precision == "bf16" else torch.mm
+    mm_fn = torch.mm
     if precision == "bf16":
+        mm_fn = nets._mm_low
         mats = [(a.to(torch.bfloat16).to(nets.HELD), b.to(torch.bfloat16).to(nets.HELD))
                 for a, b in mats]
 

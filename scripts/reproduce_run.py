@@ -53,14 +53,15 @@ def main() -> int:
                                           + ", ".join(f"{k} {a.get(k)} vs {b[k]}" for k in diff)))
     print(f"{args.run_dir}: first {len(theirs)} epochs "
           + ("reproduced bit for bit" if same else "NOT reproduced"))
-    made_on = json.loads((args.run_dir / "versions.json").read_text()).get("cpu") \
-        if (args.run_dir / "versions.json").exists() else None
-    if not same and made_on != provenance.cpu():
+    record = args.run_dir / "versions.json"
+    made_on = json.loads(record.read_text()).get("cpu") if record.exists() else None
+    here = provenance.cpu()
+    if not same and made_on != here:
         # another kind of CPU (AVX2, AVX-512, AMX) runs other matrix kernels, summing in
         # another order
         print(f"note: the run was made on {made_on or 'a CPU its versions.json does not name'}"
-              f" and reproduced on {provenance.cpu()}; bit-for-bit agreement is expected only"
-              " on the same kind of CPU")
+              f" and reproduced on {here}; bit-for-bit agreement is expected only on the same"
+              " kind of CPU")
     return 0 if same else 1
 
 
