@@ -66,8 +66,8 @@ def _note_emulated_bf16(precision: str) -> None:
 
     if precision == "bf16" and not nets.NATIVE_BF16:
         print("note: this CPU has no native bf16 multiply (no AVX-512 or AMX), so bf16 is "
-              "emulated in fp32, slower than --precision fp32; it keeps the numerics of the "
-              "committed bf16 results (docs/fast-path.md)")
+              "emulated in fp32, no faster than --precision fp32 here; it keeps the numerics "
+              "of the committed bf16 results (docs/fast-path.md)")
 
 
 def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:

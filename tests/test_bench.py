@@ -311,7 +311,7 @@ def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
             else (3, 0.95, "trajectory", "action", False))
 
 
-def test_missing_runs_are_estimated_from_their_algorithm_on_their_task(tmp_path):
+def test_missing_runs_are_estimated_from_their_pace_else_their_algorithm_on_their_task(tmp_path):
     from mrher.bench.table import missing_cells
 
     def fake_run(label: str, algo: str, env: str, epochs: int, walls: list[float]) -> None:
@@ -323,9 +323,13 @@ def test_missing_runs_are_estimated_from_their_algorithm_on_their_task(tmp_path)
 
     # an investigation's rher Push2 run at 60 s an epoch, halfway through its 4 epochs
     fake_run("investigations/x/rher", "rher", "Push2", 4, [60.0, 120.0])
+    # a run resumed on a slower machine: 20 s an epoch for 6 epochs, then 100 s for 5
+    fake_run("rher", "rher", "FetchPush", 20, [20.0 * i for i in range(1, 7)]
+             + [120.0 + 100.0 * i for i in range(1, 6)])
     jobs = [specs.Job("investigations/x/rher", "rher", "Push2", 0),  # its own run: 2 left
             specs.Job("rher", "rher", "Push2", 1, (("epochs", "10"),)),  # none: its algo's
-            specs.Job("mrher", "mrher", "Push2", 1, (("epochs", "10"),))]  # nothing measured
+            specs.Job("mrher", "mrher", "Push2", 1, (("epochs", "10"),)),  # nothing measured
+            specs.Job("rher", "rher", "FetchPush", 0)]  # in flight: its last 5 epochs' pace
     left = dict(missing_cells(tmp_path, jobs, {"mrher": 30.0}))
-    assert list(left.values()) == [2 * 60 / 60, 10 * 60 / 60, 10 * 30 / 60]
+    assert list(left.values()) == [2 * 60 / 60, 10 * 60 / 60, 10 * 30 / 60, 9 * 100 / 60]
     assert "2 of 4 epochs left" in next(iter(left))

@@ -236,6 +236,17 @@ def measured_sec_per_epoch(root: Path) -> tuple[dict, dict]:
             {k: float(np.mean(v)) for k, v in algos.items()})
 
 
+def recent_sec_per_epoch(run_dir: Path, last: int = 5) -> float | None:
+    """Mean wall seconds of an in-flight run's last `last` epochs: the pace of the machine it
+    is now running on, which may not be the one its earlier epochs (and the other runs) saw."""
+    path = run_dir / "progress.csv"
+    if not path.exists():
+        return None
+    with open(path, newline="") as f:
+        walls = [float(r["wall_s"]) for r in csv.DictReader(f)][-(last + 1):]
+    return (walls[-1] - walls[0]) / (len(walls) - 1) if len(walls) >= 2 else None
+
+
 def missing_cells(root: Path, jobs,
                   default_sec_per_epoch: dict[str, float]) -> list[tuple[str, float]]:
     """Jobs of a spec whose run is not complete, with the estimated minutes on one core."""
@@ -253,8 +264,8 @@ def missing_cells(root: Path, jobs,
         epochs = json.loads(cfg.read_text())["epochs"] if cfg.exists() else \
             int(asked) if asked else get_spec(job.env).epochs
         left = epochs - completed_epochs(d)
-        sec = by_label.get((job.label, job.env)) or by_algo.get((job.algo, job.env)) \
-            or default_sec_per_epoch.get(job.algo, 120.0)
+        sec = recent_sec_per_epoch(d) or by_label.get((job.label, job.env)) \
+            or by_algo.get((job.algo, job.env)) or default_sec_per_epoch.get(job.algo, 120.0)
         minutes = left * sec / 60
         out.append((f"{job.label} {job.env} seed {job.seed}: {left} of {epochs} epochs left, "
                     f"~{minutes:.0f} min on one core", minutes))
@@ -363,9 +374,10 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
         "yet support a claim.", "",
         pairs or "No compared pair has both cells yet.", "",
         "## What is still missing", "",
-        "Runs not yet complete per sweep, and their estimated time on this machine (one "
-        "run per core; a job with no run yet is estimated from runs of its algorithm on its "
-        "task, else from FetchPush's cost per epoch):", "",
+        "Runs not yet complete per sweep, and their estimated time, one run per core: an "
+        "in-flight run at the pace of its last 5 epochs, a job with no run yet at that of the "
+        "committed runs of its label or algorithm on its task (on the machines that made "
+        "them), else from FetchPush's cost per epoch:", "",
         "| sweep | runs left | one core | 2 cores |", "|---|---|---|---|", *totals, "",
         "### Cells of Table 1 still missing", "",
         *([f"- {m}" for m, _ in left["table1"]] or ["- none"]), ""]
