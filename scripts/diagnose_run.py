@@ -16,10 +16,11 @@
   at all. Also the share of FR goals that differ from phi(s_k), the rollout's real start,
   and the positive-reward share of FR's goals against HER future's on the same transitions.
   For every subtask: on the reach subtask phi is the gripper, which moves centimetres a step.
-- The relay (several objects): on the test episodes, acted as `test_success_relay` acts them
-  (each step by the manipulate subtask of the object worked on) and with the reach subtasks
-  acting in the reach stages (the guides SGES mixes in, without noise), which objects get
-  placed, when, whether they stay placed, and whether the gripper then reaches the next one.
+- The relay (several objects): on the test episodes, acted as `test_success` acts them (the
+  task's policy), as `test_success_relay` acts them (each step by the manipulate subtask of
+  the object worked on) and with the reach subtasks acting in the reach stages (the guides
+  SGES mixes in, without noise), which objects get placed, when, whether they stay placed,
+  and whether the gripper then reaches the next one.
 - Training episodes (runs on a task with objects, decomposed or not), from the replay
   buffer: how often each object ends off the table and when it leaves it, how often and when
   the gripper reached it (the stage check's distance), and how close it came to its goal.
@@ -38,7 +39,7 @@ import torch
 
 from mrher.envs import decomposition_for, get_spec
 from mrher.episode import Episode, run_lockstep
-from mrher.explore import relay_actions
+from mrher.explore import relay_actions, test_actions
 from mrher.relabel import Foresight, Future, future_index, reset_goals, virtual_goals
 from mrher.tasks import Decomposition
 from mrher.train import Run
@@ -92,11 +93,18 @@ def guide_policy(run: Run, n: int) -> str:
             f"{np.mean(moved > 0.3):.0%})")
 
 
-def relay_episodes(run: Run, guided: bool) -> list[Episode]:
+# who acts the relay's test episodes: the task's policy (as `test_success`), the manipulate
+# subtask of the object worked on (as `test_success_relay`), or the subtask of the stage
+ACTORS = ("task", "manipulate", "guides")
+
+
+def relay_episodes(run: Run, actor: str) -> list[Episode]:
     """The test episodes (the task test's own, the test RNG left as it was), each step acted
-    by the manipulate subtask of the object worked on or, with `guided`, by the subtask of
-    the stage (the reach subtask of that object before the gripper reaches it)."""
-    act = partial(relay_actions, run.agent, run.dec, guided=guided)
+    as `actor` says (`ACTORS`): by the task's policy, by the manipulate subtask of the object
+    worked on or by the subtask of the stage (the reach subtask of that object before the
+    gripper reaches it)."""
+    act = (partial(test_actions, run.agent, run.dec) if actor == "task"
+           else partial(relay_actions, run.agent, run.dec, guided=actor == "guides"))
     rng = run.test_env.unwrapped.np_random.bit_generator
     state = rng.state
     pool = [run.make_env() for _ in range(run.cfg.test_episodes)]
@@ -105,13 +113,13 @@ def relay_episodes(run: Run, guided: bool) -> list[Episode]:
     return eps
 
 
-def relay(run: Run, guided: bool) -> str:
-    """Per object, over the relay's test episodes: the share in which the gripper reached it
-    (the stage check's distance) and in which it got placed (within the task's threshold of
-    its goal), the median step of its first placement, and the share still placed at the end;
-    with the task's success."""
+def relay(run: Run, actor: str) -> str:
+    """Per object, over the test episodes acted as `actor` says: the share in which the gripper
+    reached it (the stage check's distance) and in which it got placed (within the task's
+    threshold of its goal), the median step of its first placement, and the share still placed
+    at the end; with the task's success."""
     dec = run.dec
-    eps = relay_episodes(run, guided)
+    eps = relay_episodes(run, actor)
     obs = np.stack([e.obs for e in eps])  # (E, T+1, obs_dim)
     goal = np.broadcast_to(np.stack([e.last["desired_goal"] for e in eps])[:, None],
                            (*obs.shape[:2], eps[0].last["desired_goal"].shape[0]))
@@ -205,8 +213,9 @@ def main() -> None:
             objects = decomposition_for(run.cfg.env, run.env, True, run.cfg.stage_threshold)
             print(f"  training episodes: {training_episodes(run, dec=objects)}")
         if len(run.dec.objects) > 1:
-            print(f"  relay (manipulate subtasks act): {relay(run, guided=False)}")
-            print(f"  relay (reach subtasks act in the reach stages): {relay(run, guided=True)}")
+            print(f"  relay (the task's policy acts): {relay(run, 'task')}")
+            print(f"  relay (manipulate subtasks act): {relay(run, 'manipulate')}")
+            print(f"  relay (reach subtasks act in the reach stages): {relay(run, 'guides')}")
         if isinstance(run.relabeler, Foresight):
             for j, sub in enumerate(run.dec.subtasks):
                 print(f"  foresight relabeling, subtask {sub.name}: {foresight(run, j)}")
