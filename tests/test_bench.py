@@ -333,3 +333,22 @@ def test_missing_runs_are_estimated_from_their_pace_else_their_algorithm_on_thei
     left = dict(missing_cells(tmp_path, jobs, {"mrher": 30.0}))
     assert list(left.values()) == [2 * 60 / 60, 10 * 60 / 60, 10 * 30 / 60, 9 * 100 / 60]
     assert "2 of 4 epochs left" in next(iter(left))
+
+
+def test_the_table_names_the_bf16_runs_made_or_resumed_with_bf16_emulated(tmp_path):
+    from mrher.bench.table import emulated_bf16_runs
+
+    cpus = {"seed0": {"cpu": "X (AVX512, bf16 native)"},
+            "seed1": {"cpu": "X (AVX512, bf16 native)", "resumed_on": ["Y (AVX2, bf16 emulated)"]},
+            "seed2": {"cpu": "Y (AVX2, bf16 emulated)"},
+            "seed3": {}}  # a record from before the cpu key
+    for seed, record in cpus.items():
+        d = tmp_path / "mrher" / "FetchPush" / seed
+        d.mkdir(parents=True)
+        (d / "versions.json").write_text(json.dumps(record))
+    seeds = list(cpus)
+    c = Curves("mrher", "FetchPush", np.arange(2.0), np.zeros((4, 2)), seeds,
+               ["bf16/ftz"] * 4)
+    assert emulated_bf16_runs(tmp_path, [c]) == ["mrher FetchPush seed1", "mrher FetchPush seed2"]
+    c.numerics = ["fp32/ftz"] * 4  # fp32 is fp32 on every CPU
+    assert emulated_bf16_runs(tmp_path, [c]) == []

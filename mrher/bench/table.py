@@ -97,6 +97,23 @@ def load(root: Path, complete_only: bool = True) -> list[Curves]:
     return out
 
 
+def emulated_bf16_runs(root: Path, curves: list[Curves]) -> list[str]:
+    """The bf16 runs of the table made or resumed on a CPU without native bf16 multiplies
+    (versions.json's `cpu` and `resumed_on`): same precision and denormal mode, so the same
+    numerics, but another summation order and so not the same trajectory bit for bit."""
+    out = []
+    for c in curves:
+        for seed, numerics in zip(c.seeds, c.numerics, strict=True):
+            path = root / c.label / c.env / seed / "versions.json"
+            if not numerics.startswith("bf16") or not path.exists():
+                continue
+            record = json.loads(path.read_text())
+            cpus = [record.get("cpu", ""), *record.get("resumed_on", [])]
+            if any("bf16 emulated" in cpu for cpu in cpus):
+                out.append(f"{c.label} {c.env} {seed}")
+    return out
+
+
 def steps_to(steps: np.ndarray, mean: np.ndarray, threshold: float) -> float:
     """First env step where `mean` >= threshold; inf if never. mean (..., E) -> (...)."""
     hit = mean >= threshold
@@ -345,7 +362,9 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
     """TABLE1.md: the table, the compared pairs, how to read them, what is still missing."""
     from mrher.bench import specs
 
-    pairs = improvement(load(root))
+    curves = load(root)
+    pairs = improvement(curves)
+    emulated = emulated_bf16_runs(root, curves)
     left = {name: missing_cells(root, specs.spec(name), DEFAULT_SEC_PER_EPOCH)
             for name in specs.SPECS if name != "smoke"}
     totals = []
@@ -362,7 +381,12 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
         "own crossings: a preliminary result, not a confidence interval. `numerics` is "
         "precision/denormal mode (ftz: flushed); MIXED marks a cell whose seeds differ. The "
         "paper's numbers are on the v1 tasks.", "",
-        table, "", "## Probability of improvement", "",
+        table, "",
+        "bf16 runs made or resumed on a CPU without native bf16 multiplies, where the same "
+        "arithmetic is emulated in fp32 (same numerics, another summation order; "
+        "`versions.json` says on which CPU): "
+        + (", ".join(emulated) if emulated else "none") + ".", "",
+        "## Probability of improvement", "",
         "For each pair the README compares: the probability that a run of X has a larger area "
         "under its test-success curve (mean success over the common epochs) than a run of Y, "
         "P(X > Y) (rliable's `probability_of_improvement`, Mann-Whitney), with a 95% "
