@@ -52,6 +52,12 @@ def cpu() -> str:
     return f"{name} ({torch.backends.cpu.get_cpu_capability()}, bf16 {bf16})"
 
 
+def emulates_bf16(cpu_name: str) -> bool:
+    """Whether a CPU as `cpu()` names it (versions.json's `cpu`, `resumed_on`) has bf16
+    emulated."""
+    return cpu_name.endswith(", bf16 emulated)")
+
+
 def git_commit() -> str | None:
     """The source checkout's commit (+ "-dirty" with uncommitted changes), if it is one."""
     import subprocess

@@ -16,7 +16,7 @@ import torch
 
 import mrher
 from conftest import TINY, rows
-from mrher import provenance
+from mrher import nets, provenance
 from mrher.algos import ALGOS
 from mrher.cli import main
 from mrher.train import Run
@@ -94,6 +94,8 @@ def test_resume_equals_uninterrupted(tmp_path, algo, env):
         assert len(versions["mrher_commit"].split("-")[0]) == 40
         assert "resumed_with" not in versions  # resumed with the same code
     assert versions["cpu"] == provenance.cpu() and "resumed_on" not in versions
+    # the name says whether bf16 is emulated, as TABLE1's list of such runs reads it
+    assert provenance.emulates_bf16(versions["cpu"]) == (not nets.NATIVE_BF16)
 
 
 def test_a_resume_on_another_cpu_or_commit_is_on_record(tmp_path):

@@ -101,6 +101,8 @@ def emulated_bf16_runs(root: Path, curves: list[Curves]) -> list[str]:
     """The bf16 runs of the table made or resumed on a CPU without native bf16 multiplies
     (versions.json's `cpu` and `resumed_on`): same precision and denormal mode, so the same
     numerics, but another summation order and so not the same trajectory bit for bit."""
+    from mrher.provenance import emulates_bf16
+
     out = []
     for c in curves:
         for seed, numerics in zip(c.seeds, c.numerics, strict=True):
@@ -109,7 +111,7 @@ def emulated_bf16_runs(root: Path, curves: list[Curves]) -> list[str]:
                 continue
             record = json.loads(path.read_text())
             cpus = [record.get("cpu", ""), *record.get("resumed_on", [])]
-            if any("bf16 emulated" in cpu for cpu in cpus):
+            if any(emulates_bf16(cpu) for cpu in cpus):
                 out.append(f"{c.label} {c.env} {seed}")
     return out
 
