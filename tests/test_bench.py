@@ -352,3 +352,22 @@ def test_the_table_names_the_bf16_runs_made_or_resumed_with_bf16_emulated(tmp_pa
     assert emulated_bf16_runs(tmp_path, [c]) == ["mrher FetchPush seed1", "mrher FetchPush seed2"]
     c.numerics = ["fp32/ftz"] * 4  # fp32 is fp32 on every CPU
     assert emulated_bf16_runs(tmp_path, [c]) == []
+
+
+def test_the_table_names_the_cells_whose_numerics_differ_from_their_tasks_others():
+    from mrher.bench.table import numerics_outliers
+
+    def cell(label, env, *numerics):
+        n = len(numerics)
+        return Curves(label, env, np.arange(2.0), np.zeros((n, 2)),
+                      [f"seed{i}" for i in range(n)], list(numerics))
+
+    curves = [cell("her", "FetchPush", "fp32/ieee", "fp32/ieee"),
+              cell("rher", "FetchPush", "bf16/ftz", "bf16/ftz"),
+              cell("mrher", "FetchPush", "bf16/ftz", "fp32/ftz"),
+              cell("iher", "FetchPush", "bf16/ftz"),
+              cell("her", "FetchReach", "fp32/ieee")]  # alone on its task: nothing to differ
+    assert numerics_outliers(curves) == [
+        "her FetchPush: fp32/ieee (most of the task's cells: bf16/ftz)",
+        "mrher FetchPush: MIXED bf16/ftz (0); fp32/ftz (1) (most of the task's cells: bf16/ftz)"]
+    assert numerics_outliers(curves[1:2] + curves[3:]) == []

@@ -116,6 +116,22 @@ def emulated_bf16_runs(root: Path, curves: list[Curves]) -> list[str]:
     return out
 
 
+def numerics_outliers(curves: list[Curves]) -> list[str]:
+    """The cells whose numerics are not those of most cells of their task (MIXED cells
+    included): Table 1 sets a task's cells side by side, and one comparison takes one
+    numerics. A task's most common numerics counts cells, ties broken by name."""
+    by_env: dict[str, list[Curves]] = {}
+    for c in curves:
+        by_env.setdefault(c.env, []).append(c)
+    out = []
+    for env, cells in by_env.items():
+        labels = [c.numerics_label() for c in cells]
+        common = max(sorted(set(labels)), key=labels.count)
+        out += [f"{c.label} {env}: {n} (most of the task's cells: {common})"
+                for c, n in zip(cells, labels, strict=True) if n != common]
+    return out
+
+
 def steps_to(steps: np.ndarray, mean: np.ndarray, threshold: float) -> float:
     """First env step where `mean` >= threshold; inf if never. mean (..., E) -> (...)."""
     hit = mean >= threshold
@@ -367,6 +383,7 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
     curves = load(root)
     pairs = improvement(curves)
     emulated = emulated_bf16_runs(root, curves)
+    outliers = numerics_outliers(curves)
     left = {name: missing_cells(root, specs.spec(name), DEFAULT_SEC_PER_EPOCH)
             for name in specs.SPECS if name != "smoke"}
     totals = []
@@ -388,6 +405,9 @@ def report(root: Path, out: Path, window: int, table: str) -> str:
         "arithmetic is emulated in fp32 (same numerics, another summation order; "
         "`versions.json` says on which CPU): "
         + (", ".join(emulated) if emulated else "none") + ".", "",
+        "Cells whose numerics differ from those of most cells of their task, so that a "
+        "comparison with them mixes numerics:" + ("" if outliers else " none."), "",
+        *([f"- {o}" for o in outliers] + [""] if outliers else []),
         "## Probability of improvement", "",
         "For each pair the README compares: the probability that a run of X has a larger area "
         "under its test-success curve (mean success over the common epochs) than a run of Y, "
