@@ -204,8 +204,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     if args.dry_run:
         for job in jobs:
-            state = "complete" if sweep.is_complete(job.run_dir(root)) else "to run"
-            print(f"{job.label} {job.env} seed {job.seed}: {state} -> {job.run_dir(root)}")
+            print(f"{job.label} {job.env} seed {job.seed}: {sweep.state(job, root)} -> "
+                  f"{job.run_dir(root)}")
         return 0
     if args.ray:
         results = sweep.run_ray(jobs, root, args.ray, args.jobs, report)

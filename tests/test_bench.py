@@ -126,8 +126,17 @@ def test_specs_name_every_paper_cell():
     assert sorted((j.label, j.env, j.seed) for j in multi) == sorted(
         [(a, e, s) for a in ("rher", "mrher") for e in ("Push2", "Stack2") for s in (0, 1)]
         + [("her", "Push2", 0), ("her", "Stack2", 0)])
-    assert "--epochs" in next(j for j in multi if j.env == "Stack2" and j.algo == "her").argv(
-        specs.Path("r"))
+    def flag(job, name):  # the value a job's own argv gives a flag
+        argv = job.argv(specs.Path("r"))
+        return argv[argv.index(name) + 1]
+
+    # RHER's multi-object settings on TD3, each run to its env-step budget in 60-step episodes
+    epochs = {("Push2", "rher"): "167", ("Push2", "mrher"): "167", ("Push2", "her"): "167",
+              ("Stack2", "rher"): "334", ("Stack2", "mrher"): "334", ("Stack2", "her"): "84"}
+    for job in multi:
+        assert flag(job, "--epochs") == epochs[job.env, job.algo]
+        assert (flag(job, "--learner"), flag(job, "--episode-steps")) == ("td3", "60")
+        assert ("--joint-update" in job.argv(specs.Path("r"))) == (job.algo != "her")
     screen = specs.spec("iher-screen")
     assert {str(j.run_dir(specs.Path("r"))) for j in screen} == {
         f"r/investigations/iher/{lab}/FetchPush/seed{s}"
@@ -371,3 +380,25 @@ def test_the_table_names_the_cells_whose_numerics_differ_from_their_tasks_others
         "her FetchPush: fp32/ieee (most of the task's cells: bf16/ftz)",
         "mrher FetchPush: MIXED bf16/ftz (0); fp32/ftz (1) (most of the task's cells: bf16/ftz)"]
     assert numerics_outliers(curves[1:2] + curves[3:]) == []
+
+
+def test_a_sweep_leaves_alone_a_run_made_with_another_config(tmp_path, capsys):
+    from mrher.bench.table import missing_cells
+
+    job = specs.smoke((0,))[0]  # tiny her FetchPush
+    assert [what for _, what in sweep.run_local([job], tmp_path, 1, lambda j, w: None)] == [
+        "trained"]
+    rows = (job.run_dir(tmp_path) / "progress.csv").read_text()
+    assert sweep.config_mismatch(job, tmp_path) == []
+    longer = specs.Job(job.label, job.algo, job.env, 0, job.overrides + (("epochs", "5"),))
+    assert sweep.config_mismatch(longer, tmp_path) == []  # a resume may extend a run
+    changed = specs.Job(job.label, job.algo, job.env, 0, job.overrides + (("random_eps", "0.1"),))
+    assert sweep.config_mismatch(changed, tmp_path) == ["--random-eps 0.3 (job: 0.1)"]
+    _, what = sweep.execute(changed, tmp_path)
+    assert what.startswith("failed") and "--random-eps 0.3 (job: 0.1)" in what
+    assert (job.run_dir(tmp_path) / "progress.csv").read_text() == rows  # left as it was
+    assert main(["sweep", "smoke", "--root", str(tmp_path), "--seeds", "0", "--dry-run"]) == 0
+    assert "her FetchPush seed 0: complete ->" in capsys.readouterr().out
+    # the table counts the job as all to do, not as complete
+    (left, _), = missing_cells(tmp_path, [changed], {})
+    assert "2 of 2 epochs left" in left and "another config" in left

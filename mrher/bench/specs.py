@@ -89,12 +89,17 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
                           tag=f"-{tag}")
         return jobs
     if name == "multi":
-        # two cubes one after the other (Push2 to 500K env steps, Stack2 to 1M); HER, which
-        # is expected to stall, on one seed and, on Stack2, over its first 250K steps only
+        # two cubes one after the other (Push2 to 500K env steps, Stack2 to 1M), with RHER's
+        # multi-object settings on TD3: on Push2 every other setting tried kept the task's
+        # test success at 0 within 500K (docs/investigations/README.md, "Push2"). HER, which
+        # is expected to stall, with the same learner, episodes and batches on one seed and,
+        # on Stack2, over its first 250K steps only
         two, one = seeds[:2], seeds[:1]
-        return (_grid(("rher", "mrher"), ("Push2", "Stack2"), two)
-                + _grid(("her",), ("Push2",), one)
-                + _grid(("her",), ("Stack2",), one, (("epochs", "50"),)))
+        her = (("episode_steps", "60"), ("batch_size", "512"), ("terminal_at_goal", None)) + TD3
+        return (_grid(("rher", "mrher"), ("Push2",), two, RHER_CODE + TD3 + _epochs(500_000))
+                + _grid(("rher", "mrher"), ("Stack2",), two, RHER_CODE + TD3 + _epochs(1_000_000))
+                + _grid(("her",), ("Push2",), one, her + _epochs(500_000))
+                + _grid(("her",), ("Stack2",), one, her + _epochs(250_000)))
     if name == "push2-rher-code":
         # Push2 with what RHER's multi-object code does besides its curriculum (the start-stage
         # SGES, 60-step episodes, its reach test, decaying exploration that also covers the
@@ -105,16 +110,12 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
         # (docs/investigations/README.md, "Push2"). The third arm is RHER's TD3 learner as
         # written: 2 x 256 networks, Polyak 0.99 after every actor step, the L2 term on Q, not
         # the action, and the reach subtask after a solved object sampled twice
-        rher_code = (("episode_steps", "60"), ("epochs", "400"), ("sges_actor", "curriculum"),
-                     ("reach_test", "moved"), ("explore_decay", None), ("random_guides", None),
-                     ("no_curriculum_train_all", None), ("joint_update", None),
-                     ("batch_size", "512"), ("terminal_at_goal", None))
-        td3 = (("learner", "td3"),)
         rher_td3 = (("layers", "2"), ("polyak", "0.99"), ("polyak_every", "actor_step"),
                     ("actor_penalty", "q"), ("curriculum_repeat_next", None))
         base = "investigations/push2-rher-code/"
+        rher_code = RHER_CODE + (("epochs", "400"),)
         return [Job(base + lab, "rher", "Push2", s, rher_code + extra)
-                for lab, extra in (("ddpg", ()), ("td3", td3), ("td3-rher-learner", td3 + rher_td3))
+                for lab, extra in (("ddpg", ()), ("td3", TD3), ("td3-rher-learner", TD3 + rher_td3))
                 for s in seeds[:1]]
     if name == "iher-screen":
         # IHER's curiosity with the error measured before the models' update: at scale 0.05
@@ -128,6 +129,24 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
         return [Job(base + lab, "iher", "FetchPush", s, o) for lab, o in screened.items()
                 for s in two]
     raise KeyError(name)
+
+
+# What RHER's multi-object code does besides its curriculum, as flags: the start-stage SGES,
+# 60-step episodes (50 of them an epoch), its reach test, exploration that decays with each
+# subtask's success and also covers the guides, no updates of solved subtasks, one learning
+# step on the unsolved subtasks' batches together, HER copies with the next step's goal as
+# episode ends. Its batches are 2,048 per subtask; 512 keeps a step's cost that of our four
+# 256-row steps on this CPU (docs/investigations/README.md, "Push2").
+RHER_CODE = (("episode_steps", "60"), ("sges_actor", "curriculum"), ("reach_test", "moved"),
+             ("explore_decay", None), ("random_guides", None), ("no_curriculum_train_all", None),
+             ("joint_update", None), ("batch_size", "512"), ("terminal_at_goal", None))
+TD3 = (("learner", "td3"),)
+
+
+def _epochs(env_steps: int, episode_steps: int = 60, episodes: int = 50) -> tuple:
+    """The `epochs` override that ends a run at the first epoch boundary at or past
+    `env_steps` (Push2 500K: 167 epochs of 50 x 60 steps)."""
+    return (("epochs", str(-(-env_steps // (episode_steps * episodes)))),)
 
 
 def _merged(jobs: list[Job], table1: list[Job]) -> list[Job]:

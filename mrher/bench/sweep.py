@@ -9,6 +9,7 @@ sweep (or person) started it.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import subprocess
@@ -18,6 +19,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from mrher.bench.specs import Job
+from mrher.checkpoint import load_config
+from mrher.config import RESUME_FREE_FIELDS, Config, flag, resolve
 
 
 def completed_epochs(run_dir: Path) -> int:
@@ -36,9 +39,50 @@ def is_complete(run_dir: Path) -> bool:
     return completed_epochs(run_dir) >= epochs
 
 
+def job_config(job: Job) -> Config:
+    """The resolved config a fresh run of `job` trains with (parsed as `mrher train` parses
+    the job's arguments)."""
+    from mrher.cli import build_parser
+
+    args = build_parser().parse_args(job.argv(Path(".")))
+    return resolve({f.name: getattr(args, f.name) for f in dataclasses.fields(Config)})
+
+
+def config_mismatch(job: Job, root: Path) -> list[str]:
+    """Where the run in the job's directory was made with another config than the job's, one
+    `--field saved (job: asked)` per differing field; else []. Such a run is not the job's:
+    a sweep neither counts it as done nor resumes it. Compared: the fields the run's
+    config.json records and the fields the job sets itself, but not the resume-free ones. A
+    field the run predates and the job leaves at its default is not compared: the committed
+    runs predating `sges_actor` or `gcsl_norm` are one-object or non-MHER runs, on which
+    their legacy value and today's default act alike."""
+    path = job.run_dir(root) / "config.json"
+    if not path.exists():
+        return []
+    recorded = set(json.loads(path.read_text()))
+    saved, asked = load_config(job.run_dir(root)).to_dict(), job_config(job).to_dict()
+    own = {k.removeprefix("no_") if k not in asked else k for k, _ in job.overrides}
+    own |= {"algo", "env", "seed"}
+    return [f"{flag(k)} {saved[k]} (job: {asked[k]})" for k in asked
+            if (k in recorded or k in own) and k not in RESUME_FREE_FIELDS
+            and saved[k] != asked[k]]
+
+
+def state(job: Job, root: Path) -> str:
+    """`complete`, `to run`, or why the job's directory holds another run (dry runs)."""
+    differs = config_mismatch(job, root)
+    if differs:
+        return f"another config in its directory ({', '.join(differs)})"
+    return "complete" if is_complete(job.run_dir(root)) else "to run"
+
+
 def execute(job: Job, root: Path) -> tuple[Job, str]:
     """Run one job to completion (or skip it). Returns the job and what happened."""
     run_dir = job.run_dir(root)
+    differs = config_mismatch(job, root)
+    if differs:
+        return job, (f"failed: {run_dir} holds a run made with another config "
+                     f"({', '.join(differs)}); move it away or change the spec")
     if is_complete(run_dir):
         return job, "complete, skipped"
     if (run_dir / "checkpoint.pt").exists():

@@ -285,25 +285,27 @@ def recent_sec_per_epoch(run_dir: Path, last: int = 5) -> float | None:
 def missing_cells(root: Path, jobs,
                   default_sec_per_epoch: dict[str, float]) -> list[tuple[str, float]]:
     """Jobs of a spec whose run is not complete, with the estimated minutes on one core."""
-    from mrher.bench.sweep import completed_epochs, is_complete
+    from mrher.bench.sweep import completed_epochs, config_mismatch, is_complete
     from mrher.envs import get_spec
 
     by_label, by_algo = measured_sec_per_epoch(root)
     out = []
     for job in jobs:
         d = job.run_dir(root)
-        if is_complete(d):
+        other = bool(config_mismatch(job, root))  # its directory holds another run: all to do
+        if is_complete(d) and not other:
             continue
         cfg = d / "config.json"
         asked = dict(job.overrides).get("epochs")  # a job's own budget, else the task's
-        epochs = json.loads(cfg.read_text())["epochs"] if cfg.exists() else \
+        epochs = json.loads(cfg.read_text())["epochs"] if cfg.exists() and not other else \
             int(asked) if asked else get_spec(job.env).epochs
-        left = epochs - completed_epochs(d)
-        sec = recent_sec_per_epoch(d) or by_label.get((job.label, job.env)) \
+        left = epochs - (0 if other else completed_epochs(d))
+        sec = (None if other else recent_sec_per_epoch(d)) or by_label.get((job.label, job.env)) \
             or by_algo.get((job.algo, job.env)) or default_sec_per_epoch.get(job.algo, 120.0)
         minutes = left * sec / 60
+        note = " (its directory holds a run made with another config)" if other else ""
         out.append((f"{job.label} {job.env} seed {job.seed}: {left} of {epochs} epochs left, "
-                    f"~{minutes:.0f} min on one core", minutes))
+                    f"~{minutes:.0f} min on one core{note}", minutes))
     return out
 
 
