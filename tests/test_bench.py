@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import fcntl
 import json
+import shlex
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -402,3 +404,24 @@ def test_a_sweep_leaves_alone_a_run_made_with_another_config(tmp_path, capsys):
     # the table counts the job as all to do, not as complete
     (left, _), = missing_cells(tmp_path, [changed], {})
     assert "2 of 2 epochs left" in left and "another config" in left
+
+
+def test_the_readmes_two_cube_command_is_the_multi_sweeps_job():
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    block = text.split("<!-- multi-object command")[1].split("```")[1]
+    readme = shlex.split(block.replace("\\\n", " "))[1:]  # after `mrher`
+    job = next(j for j in specs.spec("multi") if (j.algo, j.env, j.seed) == ("mrher", "Push2", 0))
+    sweep_argv = [a for a in job.argv(Path("r")) if a != "--no-progress"]
+    for flag in ("--seed", "--out"):  # the sweep's own run directory and seed
+        i = sweep_argv.index(flag)
+        del sweep_argv[i:i + 2]
+
+    def pairs(argv):  # flag -> value (None for a bare flag), order-free
+        out, i = {}, 1  # argv[0] is `train`
+        while i < len(argv):
+            has_value = i + 1 < len(argv) and not argv[i + 1].startswith("--")
+            out[argv[i]] = argv[i + 1] if has_value else None
+            i += 2 if has_value else 1
+        return out
+
+    assert readme[0] == "train" and pairs(readme) == pairs(sweep_argv)
