@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import json
 import os
 import subprocess
@@ -39,12 +40,17 @@ def is_complete(run_dir: Path) -> bool:
     return completed_epochs(run_dir) >= epochs
 
 
+@functools.cache
+def _parser():
+    from mrher.cli import build_parser
+
+    return build_parser()
+
+
 def job_config(job: Job) -> Config:
     """The resolved config a fresh run of `job` trains with (parsed as `mrher train` parses
     the job's arguments)."""
-    from mrher.cli import build_parser
-
-    args = build_parser().parse_args(job.argv(Path(".")))
+    args = _parser().parse_args(job.argv(Path(".")))
     return resolve({f.name: getattr(args, f.name) for f in dataclasses.fields(Config)})
 
 
