@@ -90,8 +90,8 @@ def spec(name: str, seeds=SEEDS) -> list[Job]:
         return jobs
     if name == "multi":
         # two cubes one after the other (Push2 to 500K env steps, Stack2 to 1M), with RHER's
-        # multi-object settings on TD3: on Push2 every other setting tried kept the task's
-        # test success at 0 within 500K (docs/investigations/README.md, "Push2"). HER, which
+        # multi-object settings on TD3: on Push2 the other settings tried kept the task's test
+        # success at or near 0 (docs/investigations/README.md, "Push2"). HER, which
         # is expected to stall, with the same learner, episodes and batches on one seed and,
         # on Stack2, over its first 250K steps only
         two, one = seeds[:2], seeds[:1]

@@ -59,9 +59,9 @@ def config_mismatch(job: Job, root: Path) -> list[str]:
     `--field saved (job: asked)` per differing field; else []. Such a run is not the job's:
     a sweep neither counts it as done nor resumes it. Compared: the fields the run's
     config.json records and the fields the job sets itself, but not the resume-free ones. A
-    field the run predates and the job leaves at its default is not compared: the committed
-    runs predating `sges_actor` or `gcsl_norm` are one-object or non-MHER runs, on which
-    their legacy value and today's default act alike."""
+    field the run predates and the job leaves at its default is not compared: the runs in
+    the sweeps' directories that predate `sges_actor` or `gcsl_norm` are one-object or
+    non-MHER runs, on which their legacy value and today's default act alike."""
     path = job.run_dir(root) / "config.json"
     if not path.exists():
         return []
