@@ -425,3 +425,17 @@ def test_the_readmes_two_cube_command_is_the_multi_sweeps_job():
         return out
 
     assert readme[0] == "train" and pairs(readme) == pairs(sweep_argv)
+
+
+@pytest.mark.parametrize("algo,env", [("mrher", "Push2"), ("rher", "Stack2"), ("her", "Stack2")])
+def test_the_multi_sweeps_jobs_train_with_their_own_flags(tmp_path, algo, env):
+    from conftest import TINY
+
+    job = next(j for j in specs.spec("multi") if (j.algo, j.env, j.seed) == (algo, env, 0))
+    argv = job.argv(tmp_path) + [*TINY, "--epochs", "1", "--episode-steps", "10"]
+    assert main(argv) == 0
+    cfg = json.loads((job.run_dir(tmp_path) / "config.json").read_text())
+    assert (cfg["learner"], cfg["terminal_at_goal"], cfg["joint_update"]) == (
+        "td3", True, algo != "her")
+    # TINY's sizes are not the job's: a sweep would leave this run alone
+    assert "--batch-size 16 (job: 512)" in sweep.config_mismatch(job, tmp_path)
