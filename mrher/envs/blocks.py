@@ -12,7 +12,8 @@ points), and in Push2 no cube's straight path to its goal passes that close to t
 cube's resting place (`_clear_paths`).
 Success, and the sparse reward, is every cube within 0.05 m of its goal (`blocks_reward`,
 vectorised; `compute_reward` equals `is_success`). Stack2 does not check the fingers: a cube 2
-held on top of cube 1 counts as stacked.
+held on top of cube 1 counts as stacked, as in RHER's two-block stack, whose success reads the
+blocks' distances only.
 
 The observation is the Fetch layout with one block per cube in each object field:
 grip(3), pos(3N), rel_pos(3N), gripper_state(2), rot(3N), velp(3N), velr(3N), grip_velp(3),
