@@ -257,10 +257,13 @@ class NoBar:
 def bench_epoch(tmp: Path, algo: str, precision: str, episodes: int) -> float:
     """(c) wall time of one full training epoch: collection, updates and evaluation (50 test
     episodes and the subtask tests), after two epochs have filled the buffer and grown the
-    normalizers as a run's first epochs do."""
+    normalizers as a run's first epochs do. One evaluation first builds the copies of the
+    test env that lockstep evaluation steps, as a run's first epoch does once for all the
+    others (constructions that no later epoch repeats)."""
     run = tiny_run(algo, tmp / f"epoch-{algo}-{precision}", precision,
                    episodes_per_epoch=episodes)
     fill(run, episodes)
+    run.evaluate(run.cfg.test_episodes)
     t = time.perf_counter()
     run.train_epoch(NoBar())
     return time.perf_counter() - t
