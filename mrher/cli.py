@@ -88,7 +88,8 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         run = Run.from_dir(run_dir, **{k: overrides[k] for k in RESUME_FREE_FIELDS
                                        if overrides[k] is not None})
         cfg = run.cfg
-        provenance.note_resume(run_dir)
+        if run.epoch < run.epochs:  # a finished run that trains no further was not resumed
+            provenance.note_resume(run_dir)
     else:
         cfg = resolve(overrides)
         run_dir = Path(args.out or f"runs/{cfg.algo}/{cfg.env}/seed{cfg.seed}")

@@ -98,6 +98,18 @@ def test_resume_equals_uninterrupted(tmp_path, algo, env):
     assert provenance.emulates_bf16(versions["cpu"]) == (not nets.NATIVE_BF16)
 
 
+def test_a_finished_run_resumed_again_records_no_resume(tmp_path):
+    # run_queue.sh calls `mrher train --resume` on finished runs too; one that trains no
+    # further must not list this commit or CPU as one it was trained on
+    train(tmp_path, "--algo", "her", "--env", "FetchReach", "--epochs", "1")
+    record = json.loads((tmp_path / "versions.json").read_text())
+    record["cpu"], record["mrher_commit"] = "Another CPU (AVX512, bf16 native)", "a" * 40
+    (tmp_path / "versions.json").write_text(json.dumps(record))
+    assert main(["train", "--resume", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "versions.json").read_text()) == record
+    assert len(rows(tmp_path)) == 1
+
+
 def test_a_resume_on_another_cpu_or_commit_is_on_record(tmp_path):
     (tmp_path / "versions.json").write_text(json.dumps(
         {"torch": "2.13.0", "mrher_commit": "a" * 40, "cpu": "Another CPU (AVX512, bf16 native)"}))
