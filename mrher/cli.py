@@ -9,7 +9,6 @@ import shlex
 import sys
 from pathlib import Path
 
-from mrher import provenance
 from mrher.bench.specs import SPECS
 from mrher.config import RESUME_FREE_FIELDS, Config, ConfigError, Diverged, field_docs, resolve
 
@@ -88,8 +87,6 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         run = Run.from_dir(run_dir, **{k: overrides[k] for k in RESUME_FREE_FIELDS
                                        if overrides[k] is not None})
         cfg = run.cfg
-        if run.epoch < run.epochs:  # a finished run that trains no further was not resumed
-            provenance.note_resume(run_dir)
     else:
         cfg = resolve(overrides)
         run_dir = Path(args.out or f"runs/{cfg.algo}/{cfg.env}/seed{cfg.seed}")

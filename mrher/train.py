@@ -302,12 +302,16 @@ class Run:
 
     def train(self) -> None:
         """Train to `epochs`, logging and checkpointing after every epoch. A fresh run first
-        writes its config.json and versions.json, so `Run.from_dir` can continue it."""
+        writes its config.json and versions.json, so `Run.from_dir` can continue it; a
+        resumed one that trains further notes the commit and CPU it continues with (a
+        finished one, resumed again, trains nothing and notes nothing)."""
         cfg = self.cfg
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if self.epoch == 0:  # a fresh run (a resumed one has a checkpoint of epoch >= 1)
             (self.run_dir / "config.json").write_text(cfg.to_json() + "\n")
             provenance.write(self.run_dir)
+        elif self.epoch < self.epochs:
+            provenance.note_resume(self.run_dir)
         logger = EpochLogger(self.run_dir, self.columns(), cfg.tensorboard, self.epoch)
         total = self.epochs * cfg.episodes_per_epoch
         bar = tqdm(total=total, initial=self.epoch * cfg.episodes_per_epoch,

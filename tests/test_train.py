@@ -108,6 +108,11 @@ def test_a_finished_run_resumed_again_records_no_resume(tmp_path):
     assert main(["train", "--resume", str(tmp_path)]) == 0
     assert json.loads((tmp_path / "versions.json").read_text()) == record
     assert len(rows(tmp_path)) == 1
+    # trained further (here from Python, as the README's example resumes), it is noted
+    Run.from_dir(tmp_path, epochs=2).train()
+    assert json.loads((tmp_path / "versions.json").read_text())["resumed_on"] == [
+        provenance.cpu()]
+    assert len(rows(tmp_path)) == 2
 
 
 def test_a_resume_on_another_cpu_or_commit_is_on_record(tmp_path):
