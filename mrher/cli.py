@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -311,7 +312,14 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_train(args, argv)
         commands = {"eval": cmd_eval, "plot": cmd_plot, "table": cmd_table, "sweep": cmd_sweep,
                     "record": cmd_record, "export": cmd_export}
-        return commands[args.command](args)
+        code = commands[args.command](args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below and not at exit
+        return code
+    except BrokenPipeError:
+        # the reader went away (`mrher sweep multi --dry-run | head`): stop quietly, and
+        # point stdout at devnull so the interpreter's own flush at exit does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except (ConfigError, CheckpointError, UnknownEnv, PolicyError) as e:
         print(f"mrher: error: {e}", file=sys.stderr)
         return 2

@@ -406,6 +406,17 @@ def test_a_sweep_leaves_alone_a_run_made_with_another_config(tmp_path, capsys):
     assert "2 of 2 epochs left" in left and "another config" in left
 
 
+def test_a_dry_run_tells_a_run_to_resume_from_one_to_start(tmp_path):
+    job = specs.smoke((0,))[0]  # tiny her FetchPush, 2 epochs
+    assert sweep.state(job, tmp_path) == "to run"
+    sweep.run_local([job], tmp_path, 1, lambda j, w: None)
+    assert sweep.state(job, tmp_path) == "complete"
+    cfg = job.run_dir(tmp_path) / "config.json"  # as a run stopped after 2 of its 5 epochs
+    cfg.write_text(json.dumps({**json.loads(cfg.read_text()), "epochs": 5}))
+    assert (job.run_dir(tmp_path) / "checkpoint.pt").exists()
+    assert sweep.state(job, tmp_path) == "resumes at epoch 2 of 5"
+
+
 def test_the_readmes_two_cube_command_is_the_multi_sweeps_job():
     text = (Path(__file__).parent.parent / "README.md").read_text()
     block = text.split("<!-- multi-object command")[1].split("```")[1]

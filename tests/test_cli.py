@@ -49,6 +49,17 @@ def test_console_script_exit_code_and_no_traceback():
     assert "Traceback" not in p.stderr and "zero" in p.stderr
 
 
+def test_a_closed_output_pipe_ends_quietly(tmp_path):
+    # as `mrher sweep multi --dry-run | head -1`, with the reader gone before the first line
+    p = subprocess.Popen([sys.executable, "-m", "mrher.cli", "sweep", "fig3", "--dry-run",
+                          "--root", str(tmp_path)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    p.stdout.close()
+    err = p.stderr.read()
+    assert p.wait() == 1
+    assert err == ""
+
+
 def test_help_lists_every_hyperparameter(capsys):
     with pytest.raises(SystemExit):
         main(["train", "--help"])

@@ -75,11 +75,18 @@ def config_mismatch(job: Job, root: Path) -> list[str]:
 
 
 def state(job: Job, root: Path) -> str:
-    """`complete`, `to run`, or why the job's directory holds another run (dry runs)."""
+    """`complete`, `resumes at epoch k of n` (a checkpoint in its directory), `to run`, or
+    why the job's directory holds another run (dry runs)."""
     differs = config_mismatch(job, root)
     if differs:
         return f"another config in its directory ({', '.join(differs)})"
-    return "complete" if is_complete(job.run_dir(root)) else "to run"
+    run_dir = job.run_dir(root)
+    if is_complete(run_dir):
+        return "complete"
+    if (run_dir / "checkpoint.pt").exists():
+        epochs = json.loads((run_dir / "config.json").read_text())["epochs"]
+        return f"resumes at epoch {completed_epochs(run_dir)} of {epochs}"
+    return "to run"
 
 
 def execute(job: Job, root: Path) -> tuple[Job, str]:
