@@ -264,7 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--episodes", type=_typed("episodes", int), default=50)
     e.add_argument("--seed", type=_typed("seed", int), default=None)
     pl = sub.add_parser("plot", help="success vs env steps: of run dirs (one PNG), or of a "
-                        "results root (mean +- CI per env, PNGs in ROOT/figures)")
+                        "results root (mean +- CI per env and the paper's Figures 3-5, PNGs in "
+                        "ROOT/figures)")
     pl.add_argument("run_dirs", nargs="+", metavar="DIR")
     pl.add_argument("--out", help="PNG for run dirs (success.png), folder for a results root")
     pl.add_argument("--column", default="test_success",

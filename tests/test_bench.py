@@ -298,6 +298,49 @@ def test_figure_band_is_a_bootstrap_at_5_seeds_and_the_range_below():
     np.testing.assert_array_equal(hi2, success[:2].max(0))
 
 
+def test_the_paper_figures_hold_their_sweeps_cells_and_wait_for_a_first_one(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    from mrher.bench.figures import plot_figure
+
+    steps = np.arange(1, 5) * 2500.0
+
+    def cell(label, env, seeds=2):
+        return Curves(label, env, steps, np.full((seeds, 4), 0.5), [f"seed{i}" for i in
+                                                                    range(seeds)])
+
+    curves = [cell("rher-eps0.05", "Drawer"), cell("mrher", "Drawer"), cell("her", "Drawer"),
+              cell("mrher", "FetchPickAndPlace", 5)]
+    drawn = {}
+    real_savefig = plt.Figure.savefig
+
+    def record(fig, path, *a, **k):  # what each panel shows, then the PNG as usual
+        drawn[Path(path).name] = ([ax.get_title() for ax in fig.axes],
+                                  [[t.get_text() for t in ax.get_legend().get_texts()]
+                                   for ax in fig.axes], fig._suptitle.get_text())
+        return real_savefig(fig, path, *a, **k)
+
+    plt.Figure.savefig = record
+    try:
+        assert plot_figure(curves, "fig5", tmp_path / "fig5.png") == tmp_path / "fig5.png"
+        assert plot_figure(curves, "fig4", tmp_path / "fig4.png") == tmp_path / "fig4.png"
+        assert plot_figure(curves[:1], "fig4", tmp_path / "none.png") is None  # no cell of it
+    finally:
+        plt.Figure.savefig = real_savefig
+    assert not (tmp_path / "none.png").exists()
+    titles, legends, suptitle = drawn["fig5.png"]
+    assert titles == ["Drawer"]  # HER is a Figure 3 cell, not one of Figure 5's arms
+    assert legends == [["mrher (n=2)", "rher-eps0.05 (n=2)"]]
+    assert "Figure 5" in suptitle and "3 of 5 cells have no complete run yet" in suptitle
+    titles, legends, _ = drawn["fig4.png"]
+    assert titles == ["FetchPickAndPlace", "Drawer"]
+    assert legends == [["mrher (n=3, default) (n=5)"], ["mrher (n=3, default) (n=2)"]]
+    assert (tmp_path / "fig5.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_push2_rher_code_sweep_sets_rhers_multi_object_settings(tmp_path):
     from conftest import TINY
 
