@@ -333,11 +333,11 @@ def test_the_paper_figures_hold_their_sweeps_cells_and_wait_for_a_first_one(tmp_
     assert not (tmp_path / "none.png").exists()
     titles, legends, suptitle = drawn["fig5.png"]
     assert titles == ["Drawer"]  # HER is a Figure 3 cell, not one of Figure 5's arms
-    assert legends == [["mrher (n=2)", "rher-eps0.05 (n=2)"]]
+    assert legends == [["mrher (2 seeds)", "rher-eps0.05 (2 seeds)"]]
     assert "Figure 5" in suptitle and "3 of 5 cells have no complete run yet" in suptitle
     titles, legends, _ = drawn["fig4.png"]
     assert titles == ["FetchPickAndPlace", "Drawer"]
-    assert legends == [["mrher (n=3, default) (n=5)"], ["mrher (n=3, default) (n=2)"]]
+    assert legends == [["mrher, n=3 (default) (5 seeds)"], ["mrher, n=3 (default) (2 seeds)"]]
     assert (tmp_path / "fig5.png").read_bytes()[:4] == b"\x89PNG"
 
 

@@ -13,11 +13,13 @@ from mrher.bench import specs
 from mrher.bench.table import CI_SEEDS, Curves, load, rliable_rng
 from mrher.plot import style_success_axes
 
-BAND = f"band: 95% bootstrap CI (n >= {CI_SEEDS}), seeds' range (n < {CI_SEEDS})"
+BAND = f"band: 95% bootstrap CI ({CI_SEEDS}+ seeds), seeds' range (fewer)"
 # the paper's figures: title, and legend names where a label alone would mislead
 PAPER_FIGURES: dict[str, tuple[str, dict[str, str]]] = {
     "fig3": ("Figure 3: the relay and its baselines", {}),
-    "fig4": ("Figure 4: Foresight Relabeling's horizon n", {"mrher": "mrher (n=3, default)"}),
+    "fig4": ("Figure 4: Foresight Relabeling's horizon n",
+             {"mrher-n1": "mrher, n=1", "mrher": "mrher, n=3 (default)", "mrher-n5": "mrher, n=5",
+              "mrher-n7": "mrher, n=7"}),
     "fig5": ("Figure 5: ablations on Drawer", {}),
 }
 
@@ -73,7 +75,8 @@ def draw(ax, c: Curves, colour: str, name: str | None = None) -> None:
     mean, lo, hi = band(c)
     x = c.steps / 1000
     mixed = " MIXED numerics" if c.numerics_label().startswith("MIXED") else ""
-    ax.plot(x, mean, color=colour, label=f"{name or c.label} (n={len(c.seeds)}){mixed}")
+    seeds = f"{len(c.seeds)} seed{'s' if len(c.seeds) > 1 else ''}"
+    ax.plot(x, mean, color=colour, label=f"{name or c.label} ({seeds}){mixed}")
     ax.fill_between(x, lo, hi, color=colour, alpha=0.2, linewidth=0)
 
 
