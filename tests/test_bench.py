@@ -320,7 +320,7 @@ def test_the_paper_figures_hold_their_sweeps_cells_and_wait_for_a_first_one(tmp_
     def record(fig, path, *a, **k):  # what each panel shows, then the PNG as usual
         drawn[Path(path).name] = ([ax.get_title() for ax in fig.axes],
                                   [[t.get_text() for t in ax.get_legend().get_texts()]
-                                   for ax in fig.axes], fig._suptitle.get_text())
+                                   for ax in fig.axes], fig.get_suptitle())
         return real_savefig(fig, path, *a, **k)
 
     plt.Figure.savefig = record

@@ -32,12 +32,15 @@ def completed_epochs(run_dir: Path) -> int:
         return sum(1 for _ in csv.DictReader(f))
 
 
-def is_complete(run_dir: Path) -> bool:
+def planned_epochs(run_dir: Path) -> int | None:
+    """The epochs the run in `run_dir` trains to (its config.json), None without one."""
     cfg = run_dir / "config.json"
-    if not cfg.exists():
-        return False
-    epochs = json.loads(cfg.read_text())["epochs"]
-    return completed_epochs(run_dir) >= epochs
+    return json.loads(cfg.read_text())["epochs"] if cfg.exists() else None
+
+
+def is_complete(run_dir: Path) -> bool:
+    epochs = planned_epochs(run_dir)
+    return epochs is not None and completed_epochs(run_dir) >= epochs
 
 
 @functools.cache
@@ -84,8 +87,7 @@ def state(job: Job, root: Path) -> str:
     if is_complete(run_dir):
         return "complete"
     if (run_dir / "checkpoint.pt").exists():
-        epochs = json.loads((run_dir / "config.json").read_text())["epochs"]
-        return f"resumes at epoch {completed_epochs(run_dir)} of {epochs}"
+        return f"resumes at epoch {completed_epochs(run_dir)} of {planned_epochs(run_dir)}"
     return "to run"
 
 

@@ -285,7 +285,7 @@ def recent_sec_per_epoch(run_dir: Path, last: int = 5) -> float | None:
 def missing_cells(root: Path, jobs,
                   default_sec_per_epoch: dict[str, float]) -> list[tuple[str, float]]:
     """Jobs of a spec whose run is not complete, with the estimated minutes on one core."""
-    from mrher.bench.sweep import completed_epochs, config_mismatch, is_complete
+    from mrher.bench.sweep import completed_epochs, config_mismatch, is_complete, planned_epochs
     from mrher.envs import get_spec
 
     by_label, by_algo = measured_sec_per_epoch(root)
@@ -295,10 +295,9 @@ def missing_cells(root: Path, jobs,
         other = bool(config_mismatch(job, root))  # its directory holds another run: all to do
         if is_complete(d) and not other:
             continue
-        cfg = d / "config.json"
         asked = dict(job.overrides).get("epochs")  # a job's own budget, else the task's
-        epochs = json.loads(cfg.read_text())["epochs"] if cfg.exists() and not other else \
-            int(asked) if asked else get_spec(job.env).epochs
+        epochs = (None if other else planned_epochs(d)) or \
+            (int(asked) if asked else get_spec(job.env).epochs)
         left = epochs - (0 if other else completed_epochs(d))
         sec = (None if other else recent_sec_per_epoch(d)) or by_label.get((job.label, job.env)) \
             or by_algo.get((job.algo, job.env)) or default_sec_per_epoch.get(job.algo, 120.0)
