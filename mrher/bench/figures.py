@@ -5,6 +5,7 @@ them, the paper's Figures 3-5: the cells of each figure's sweep, one panel per t
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -106,9 +107,11 @@ def plot_figure(curves: list[Curves], name: str, out: Path) -> Path | None:
         if not ax.lines:
             ax.text(0.5, 0.5, "no complete run yet", ha="center", transform=ax.transAxes)
     left = len(cells) - len(have)
-    fig.suptitle(f"{title} (mrher sweep {name}); {BAND}"
-                 + (f"; {left} of {len(cells)} cells have no complete run yet" if left else ""),
-                 fontsize=8)
+    text = (f"{title} (mrher sweep {name}); {BAND}"
+            + (f"; {left} of {len(cells)} cells have no complete run yet" if left else ""))
+    # wrapped to the figure's width (about 14 characters an inch at 8 pt): a one-panel
+    # figure would otherwise cut the title off at both edges
+    fig.suptitle(textwrap.fill(text, width=int(14 * fig.get_figwidth())), fontsize=8)
     fig.tight_layout()
     fig.savefig(out)
     plt.close(fig)
