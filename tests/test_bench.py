@@ -322,8 +322,8 @@ def test_the_paper_figures_hold_their_sweeps_cells_and_wait_for_a_first_one(tmp_
         inside = fig.bbox.x0 <= title.x0 and title.x1 <= fig.bbox.x1
         drawn[Path(path).name] = ([ax.get_title() for ax in fig.axes],
                                   [[t.get_text() for t in ax.get_legend().get_texts()]
-                                   for ax in fig.axes], " ".join(fig.get_suptitle().split()))
-        drawn[Path(path).name + " title inside"] = inside
+                                   for ax in fig.axes], " ".join(fig.get_suptitle().split()),
+                                  inside)
         return real_savefig(fig, path, *a, **k)
 
     plt.Figure.savefig = record
@@ -334,13 +334,14 @@ def test_the_paper_figures_hold_their_sweeps_cells_and_wait_for_a_first_one(tmp_
     finally:
         plt.Figure.savefig = real_savefig
     assert not (tmp_path / "none.png").exists()
-    titles, legends, suptitle = drawn["fig5.png"]
+    titles, legends, suptitle, fig5_title_inside = drawn["fig5.png"]
     assert titles == ["Drawer"]  # HER is a Figure 3 cell, not one of Figure 5's arms
     assert legends == [["mrher (2 seeds)", "rher-eps0.05 (2 seeds)"]]
     assert "Figure 5" in suptitle and "3 of 5 cells have no complete run yet" in suptitle
     # the one-panel figure's long title is wrapped, not cut off at the edges
-    assert drawn["fig5.png title inside"] and drawn["fig4.png title inside"]
-    titles, legends, _ = drawn["fig4.png"]
+    assert fig5_title_inside
+    titles, legends, _, fig4_title_inside = drawn["fig4.png"]
+    assert fig4_title_inside
     assert titles == ["FetchPickAndPlace", "Drawer"]
     assert legends == [["mrher, n=3 (default) (5 seeds)"], ["mrher, n=3 (default) (2 seeds)"]]
     assert (tmp_path / "fig5.png").read_bytes()[:4] == b"\x89PNG"
