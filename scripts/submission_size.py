@@ -24,17 +24,18 @@ def git(*args: str, stdin: bytes | None = None) -> bytes:
 
 def changed_blob_bytes(base: str) -> tuple[int, list[tuple[int, str, str]]]:
     """Sum over the commits in BASE..HEAD of the sizes of the blobs each one writes."""
-    total, rows = 0, []
+    changes = []  # (blob, commit, path)
     for commit in git("rev-list", "--reverse", f"{base}..HEAD").decode().split():
         raw = git("diff-tree", "-r", "--no-commit-id", "--raw", "-z", f"{commit}^", commit)
         fields = raw.decode().split("\0")
         for meta, path in zip(fields[0::2], fields[1::2], strict=False):
             _, _, old, new, status = meta.lstrip(":").split()
-            blob = old if status.startswith("D") else new
-            size = int(git("cat-file", "-s", blob).decode())
-            total += size
-            rows.append((size, commit[:7], path))
-    return total, rows
+            changes.append((old if status.startswith("D") else new, commit[:7], path))
+    # one cat-file for every blob's size, not a process per file
+    sizes = git("cat-file", "--batch-check=%(objectsize)",
+                stdin="".join(f"{b}\n" for b, _, _ in changes).encode()).decode().split()
+    rows = [(int(n), c, p) for n, (_, c, p) in zip(sizes, changes, strict=True)]
+    return sum(n for n, _, _ in rows), rows
 
 
 def packed_bytes(base: str) -> int:
