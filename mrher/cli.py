@@ -181,6 +181,24 @@ def cmd_table(args: argparse.Namespace) -> int:
     return 0
 
 
+def _only(jobs: list, what: str, given: str | None, spec: str) -> list:
+    """The jobs whose label (`what` = "labels") or env ("envs") is one of `given`, a
+    comma-separated list; all of them when it is None. A name the sweep does not have is an
+    error, not an empty sweep."""
+    if given is None:
+        return jobs
+    key = (lambda j: j.label) if what == "labels" else (lambda j: j.env)
+    have = list(dict.fromkeys(key(j) for j in jobs))
+    wanted = [w for w in given.split(",") if w]
+    unknown = [w for w in wanted if w not in have]
+    if not wanted:
+        raise ConfigError(f"--{what}: {given!r} names none of sweep {spec}'s {what}")
+    if unknown:
+        raise ConfigError(f"--{what}: {', '.join(map(repr, unknown))} not in sweep {spec}; "
+                          f"its {what}: {', '.join(have)}")
+    return [j for j in jobs if key(j) in wanted]
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from mrher.bench import specs, sweep
 
@@ -195,7 +213,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         except ValueError:
             raise ConfigError(f"--seeds: {args.seeds!r} is not a comma-separated list of "
                               "integers") from None
-    jobs = specs.spec(args.spec, seeds)
+    jobs = _only(_only(specs.spec(args.spec, seeds), "labels", args.labels, args.spec),
+                 "envs", args.envs, args.spec)
     root = Path(args.root)
 
     def report(job, what):
@@ -277,6 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--jobs", type=_typed("jobs", int), default=2, help="runs at once")
     sw.add_argument("--ray", metavar="ADDRESS", help="run on Ray: a cluster address, or local")
     sw.add_argument("--seeds", help="comma-separated seeds (default 0,1,2,3,4)")
+    sw.add_argument("--labels", help="only these comma-separated labels (e.g. iher,mher)")
+    sw.add_argument("--envs", help="only these comma-separated tasks (e.g. Drawer,Insert)")
     sw.add_argument("--dry-run", action="store_true", help="list the runs and their state")
     rc = sub.add_parser("record", help="render a run's saved policy to MP4 or GIF")
     rc.add_argument("run_dir", nargs="?")

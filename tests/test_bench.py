@@ -192,6 +192,22 @@ def test_bad_sweep_input(capsys):
     assert "table9" in capsys.readouterr().err
     assert main(["sweep", "smoke", "--seeds", "0,x"]) == 2
     assert "0,x" in capsys.readouterr().err
+    assert main(["sweep", "fig3", "--labels", "iher,nosuch", "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "'nosuch' not in sweep fig3" in err and "iher" in err.split("its labels:")[1]
+    assert main(["sweep", "fig3", "--envs", ",", "--dry-run"]) == 2
+    assert "','" in capsys.readouterr().err
+
+
+def test_a_sweep_runs_only_the_labels_and_envs_asked_for(tmp_path, capsys):
+    argv = ["sweep", "fig3", "--root", str(tmp_path), "--seeds", "0,1", "--dry-run"]
+    assert main([*argv, "--labels", "iher,mher", "--envs", "Drawer"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in lines] == [
+        "mher Drawer seed 0", "mher Drawer seed 1", "iher Drawer seed 0", "iher Drawer seed 1"]
+    assert main([*argv, "--envs", "Insert"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 10 and all(" Insert seed " in line for line in lines)
 
 
 def test_smoke_sweep_through_ray(tmp_path):
