@@ -261,11 +261,13 @@ def cmd_export(args: argparse.Namespace) -> int:
     success = evaluate(policy, args.episodes, args.seed)
     meta = {"success": success, "episodes": args.episodes, "eval_seed": args.seed,
             "env": policy.env_name, "algo": policy.cfg.algo, "train_seed": policy.cfg.seed,
-            "run": str(run_dir), "command": (run_dir / "command.txt").read_text().strip()}
+            "run": str(run_dir), "command": (run_dir / "command.txt").read_text().strip(),
+            "epoch": policy.epoch, "env_steps": policy.env_steps}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     policy.save(out, meta)
-    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): success {success:.3f} over "
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB), the policy of epoch "
+          f"{policy.epoch} ({policy.env_steps} env steps): success {success:.3f} over "
           f"{args.episodes} episodes")
     return 0
 

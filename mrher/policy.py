@@ -67,6 +67,8 @@ class Policy:
         for norm, s in zip(self.agent.g_norms, state["g_norms"], strict=True):
             norm.load_state_dict(s)
         self.main = dims["subtasks"] - 1
+        self.epoch: int | None = None  # the checkpoint's, when made by `from_run`
+        self.env_steps: int | None = None
 
     def act(self, obs: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
         """The main task's deterministic action (act_dim,) for one observation."""
@@ -79,12 +81,16 @@ class Policy:
         from mrher.envs import make_env
 
         cfg = checkpoint.load_config(run_dir)
-        state = checkpoint.read(run_dir)["agent"]
+        saved = checkpoint.read(run_dir)
+        state = saved["agent"]
         env = make_env(cfg.env, episode_steps=cfg.episode_steps)
         space = env.observation_space
         dims = {"obs": space["observation"].shape[0], "goal": space["desired_goal"].shape[0],
                 "act": env.action_space.shape[0], "subtasks": len(state["g_norms"])}
-        return cls(cfg, dims, state)
+        policy = cls(cfg, dims, state)
+        # a run still training keeps moving; the export records where it was taken
+        policy.epoch, policy.env_steps = int(saved["epoch"]), int(saved["env_steps"])
+        return policy
 
     def save(self, path: Path, meta: dict) -> None:
         a = self.agent

@@ -48,6 +48,19 @@ def test_missing_renderer_names_the_package(monkeypatch):
         record.choose_gl_backend()
 
 
+def test_export_records_where_the_policy_was_taken(run_dir, tmp_path, capsys):
+    import csv
+
+    out = tmp_path / "FetchReach.pt"
+    assert main(["export", str(run_dir), "--out", str(out), "--episodes", "2"]) == 0
+    _, meta = Policy.load(out)
+    last = list(csv.DictReader(open(run_dir / "progress.csv")))[-1]
+    assert (meta["epoch"], meta["env_steps"]) == (1, int(last["env_steps"]))
+    assert meta["env"] == "FetchReach" and meta["episodes"] == 2
+    assert meta["command"] == (run_dir / "command.txt").read_text().strip()
+    assert f"epoch 1 ({last['env_steps']} env steps)" in capsys.readouterr().out
+
+
 def test_policy_roundtrip_and_tampering(run_dir, tmp_path):
     policy = Policy.from_run(run_dir)
     path = tmp_path / "policy.pt"
