@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import TINY
+from conftest import TINY, rows
 from mrher.cli import main
 from mrher.config import ConfigError
 from mrher.policy import Policy, PolicyError
@@ -49,12 +49,10 @@ def test_missing_renderer_names_the_package(monkeypatch):
 
 
 def test_export_records_where_the_policy_was_taken(run_dir, tmp_path, capsys):
-    import csv
-
     out = tmp_path / "FetchReach.pt"
     assert main(["export", str(run_dir), "--out", str(out), "--episodes", "2"]) == 0
     _, meta = Policy.load(out)
-    last = list(csv.DictReader(open(run_dir / "progress.csv")))[-1]
+    last = rows(run_dir)[-1]
     assert (meta["epoch"], meta["env_steps"]) == (1, int(last["env_steps"]))
     assert meta["env"] == "FetchReach" and meta["episodes"] == 2
     assert meta["command"] == (run_dir / "command.txt").read_text().strip()
