@@ -4,10 +4,16 @@ the minibatch the relabelers fill and the learner consumes.
 Layout (E episodes of T steps): obs (E, T+1, obs_dim), g (E, T, goal_dim), actions
 (E, T, act_dim). Transition (e, t) is (obs[e, t], actions[e, t], obs[e, t+1], g[e, t]); the
 achieved goals are slices of the observations (`Subtask.achieved`), so none are stored.
+
+For checkpoints the filled slots are cut into chunks of `chunk_episodes` episodes, each
+compressed losslessly and named by a digest of its bytes. A chunk no episode was stored in
+since the last `state_dict` is neither packed again nor (mrher/checkpoint.py) written again:
+a checkpoint costs the disk, and a git commit of it, only the episodes that are new.
 """
 
 from __future__ import annotations
 
+import hashlib
 import zlib
 from dataclasses import dataclass, field
 
@@ -44,10 +50,14 @@ class Batch:
 
 
 ARRAYS = ("obs", "g", "actions")
+# Episodes per checkpoint chunk: 50K transitions at T = 50, 4-8 MB packed on the Fetch tasks,
+# so a session's commit of an in-flight run adds about its own episodes, not the buffer.
+CHUNK_EPISODES = 1000
 
 
 class EpisodeBuffer:
-    def __init__(self, capacity: int, T: int, obs_dim: int, goal_dim: int, act_dim: int) -> None:
+    def __init__(self, capacity: int, T: int, obs_dim: int, goal_dim: int, act_dim: int,
+                 chunk_episodes: int | None = None) -> None:
         self.T = T
         self.max_episodes = max(1, capacity // T)
         E = self.max_episodes
@@ -55,6 +65,11 @@ class EpisodeBuffer:
         self.g = np.zeros((E, T, goal_dim), np.float32)
         self.actions = np.zeros((E, T, act_dim), np.float32)
         self.n_stored = 0  # episodes ever stored; slot of episode i is i % max_episodes
+        self.chunk_episodes = chunk_episodes or CHUNK_EPISODES
+        # stores into each chunk so far, and each chunk's packed state with the count it was
+        # packed at: the arrays change through `store` only
+        self._writes = np.zeros(-(-E // self.chunk_episodes), np.int64)
+        self._packed: dict[int, tuple[int, dict]] = {}
 
     @property
     def size(self) -> int:
@@ -65,6 +80,7 @@ class EpisodeBuffer:
         """Store one episode, evicting the oldest when full. Returns its slot."""
         slot = self.n_stored % self.max_episodes
         self.obs[slot], self.g[slot], self.actions[slot] = obs, g, actions
+        self._writes[slot // self.chunk_episodes] += 1
         self.n_stored += 1
         return slot
 
@@ -80,25 +96,66 @@ class EpisodeBuffer:
         """(s_t, a_t, s_t+1) of the transitions (ep, t), each (n, dim)."""
         return self.obs[ep, t], self.actions[ep, t], self.obs[ep, t + 1]
 
-    # --- checkpointing: the filled slots, losslessly compressed ---------------------------
+    # --- checkpointing: the filled slots in chunks, losslessly compressed ----------------
     def state_dict(self) -> dict:
-        n = self.size
-        return {**{k: _pack(getattr(self, k)[:n]) for k in ARRAYS}, "n_stored": self.n_stored,
-                "episodes": n}
+        """`chunks`: for each run of `chunk_episodes` filled slots, its packed arrays, its
+        episode count and the `digest` of its packed bytes (what its checkpoint file is named
+        by). Only chunks stored into since the last call are packed again."""
+        chunks = []
+        for c, lo in enumerate(range(0, self.size, self.chunk_episodes)):
+            cached = self._packed.get(c)
+            if cached is None or cached[0] != self._writes[c]:
+                hi = min(lo + self.chunk_episodes, self.size)
+                cached = (int(self._writes[c]), _pack_chunk(
+                    {k: getattr(self, k)[lo:hi] for k in ARRAYS}))
+                self._packed[c] = cached
+            chunks.append(cached[1])
+        return {"n_stored": self.n_stored, "episodes": self.size,
+                "chunk_episodes": self.chunk_episodes, "chunks": chunks}
 
     def load_state_dict(self, state: dict) -> None:
-        """A state of either checkpoint format: packed arrays, or (format 1) raw tensors with
-        the achieved goals, which are dropped."""
-        n = state.get("episodes", state["obs"].shape[0])
-        arrays = {k: (state[k].numpy() if "episodes" not in state
-                      else _unpack(state[k], (n, *getattr(self, k).shape[1:])))
-                  for k in ARRAYS}
-        if arrays["obs"].shape[1:] != self.obs.shape[1:] or n > self.max_episodes:
+        """A state of any checkpoint format: chunks (3), the whole buffer packed (2), or raw
+        tensors with the achieved goals, which are dropped (1). A chunked state must have
+        this buffer's chunk size."""
+        n = state.get("episodes", state["obs"].shape[0] if "obs" in state else 0)
+        shapes = {k: getattr(self, k).shape[1:] for k in ARRAYS}
+        if "chunks" in state:
+            if state["chunk_episodes"] != self.chunk_episodes:
+                raise ValueError(f"replay buffer chunks of {state['chunk_episodes']} episodes, "
+                                 f"expected {self.chunk_episodes}")
+            parts = [{k: _unpack(c[k], (c["episodes"], *shapes[k])) for k in ARRAYS}
+                     for c in state["chunks"]]
+            arrays = {k: np.concatenate([p[k] for p in parts]) if parts
+                      else np.zeros((0, *shapes[k]), np.float32) for k in ARRAYS}
+        elif "episodes" in state:
+            arrays = {k: _unpack(state[k], (n, *shapes[k])) for k in ARRAYS}
+        else:
+            arrays = {k: state[k].numpy() for k in ARRAYS}
+        if arrays["obs"].shape[1:] != self.obs.shape[1:] or len(arrays["obs"]) != n \
+                or n > self.max_episodes:
             raise ValueError(f"replay buffer shape {arrays['obs'].shape}, expected "
                              f"(<= {self.max_episodes}, {self.obs.shape[1:]})")
         for k, a in arrays.items():
             getattr(self, k)[:n] = a
         self.n_stored = int(state["n_stored"])
+        self._writes[:] = 0
+        # the loaded chunks are this buffer's packed state until a store changes them
+        self._packed = ({c: (0, chunk) for c, chunk in enumerate(state["chunks"])}
+                        if "chunks" in state else {})
+
+
+def _pack_chunk(arrays: dict[str, np.ndarray]) -> dict:
+    chunk = {**{k: _pack(a) for k, a in arrays.items()}, "episodes": len(arrays["obs"])}
+    chunk["digest"] = chunk_digest(chunk)
+    return chunk
+
+
+def chunk_digest(chunk: dict) -> str:
+    """The digest of a packed chunk's bytes, as `state_dict` names it (a check on load)."""
+    h = hashlib.sha256()
+    for k in ARRAYS:
+        h.update(chunk[k].numpy())
+    return h.hexdigest()[:20]
 
 
 def _pack(a: np.ndarray) -> torch.Tensor:

@@ -1,9 +1,13 @@
 """Checkpoint files: one per run, written atomically, read with a format check.
 
 `checkpoint.pt` holds what `Run.state_dict()` returns: networks, optimizers, normalizers,
-dynamics models, the replay buffer, every RNG state and the run counters. It is written to a
-temporary file and renamed, so a run killed mid-write keeps its previous checkpoint. It loads
-with `weights_only=True`: tensors and plain Python values only, never pickled code.
+dynamics models, every RNG state and the run counters, and the names of the replay buffer's
+chunk files in `checkpoint_buffer/` beside it (mrher/buffer.py). Each file is written to a
+temporary file and renamed, the chunks before the checkpoint that names them, so a run killed
+mid-write keeps its previous checkpoint whole. A chunk file is named by the digest of its
+bytes and never rewritten: an epoch writes the chunks its episodes went to, and a git commit
+of an in-flight run adds those, not the whole buffer again. Everything loads with
+`weights_only=True`: tensors and plain Python values only, never pickled code.
 
 This module knows files and formats, not runs: `Run.save`, `Run.load_state_dict` and
 `Run.from_dir` (mrher/train.py) use it.
@@ -17,24 +21,43 @@ from pathlib import Path
 
 import torch
 
+from mrher.buffer import chunk_digest
 from mrher.config import RESUME_FREE_FIELDS, Config
 
-# 1: the first format; 2: the replay buffer's arrays compressed (mrher/buffer.py). Both load.
-FORMAT = 2
-FORMATS = (1, 2)
+# 1: the first format; 2: the replay buffer's arrays compressed (mrher/buffer.py); 3: the
+# buffer in chunk files of its own. All three load.
+FORMAT = 3
+FORMATS = (1, 2, 3)
 FILE = "checkpoint.pt"
+CHUNKS = "checkpoint_buffer"  # the folder of the replay buffer's chunk files
 
 
 class CheckpointError(RuntimeError):
     """A missing, corrupt or mismatched checkpoint (never a silent restart)."""
 
 
-def write(run_dir: Path, state: dict) -> None:
-    """Atomically replace run_dir/checkpoint.pt with `state`."""
-    path = run_dir / FILE
+def _replace(path: Path, obj: object) -> None:
     tmp = path.with_suffix(".tmp")
-    torch.save({"format": FORMAT, **state}, tmp)
+    torch.save(obj, tmp)
     os.replace(tmp, path)
+
+
+def write(run_dir: Path, state: dict) -> None:
+    """Atomically replace run_dir/checkpoint.pt with `state`: the buffer's new chunks first,
+    then the checkpoint, then the chunk files it no longer names."""
+    buffer, names = state["buffer"], []
+    if "chunks" in buffer:
+        folder = run_dir / CHUNKS
+        folder.mkdir(exist_ok=True)
+        for i, chunk in enumerate(buffer["chunks"]):
+            names.append(f"{i:04d}-{chunk['digest']}.pt")
+            if not (folder / names[-1]).exists():
+                _replace(folder / names[-1], chunk)
+        state = {**state, "buffer": {**buffer, "chunks": names}}
+    _replace(run_dir / FILE, {"format": FORMAT, **state})
+    if (run_dir / CHUNKS).is_dir():
+        for stale in set(os.listdir(run_dir / CHUNKS)) - set(names):
+            os.remove(run_dir / CHUNKS / stale)
 
 
 def read(run_dir: Path) -> dict:
@@ -47,7 +70,26 @@ def read(run_dir: Path) -> dict:
         raise CheckpointError(f"checkpoint {path} is corrupt: {type(e).__name__}") from None
     if not isinstance(state, dict) or state.get("format") not in FORMATS:
         raise CheckpointError(f"checkpoint {path} has an unknown format")
+    if state["format"] >= 3:
+        state["buffer"] = {**state["buffer"],
+                           "chunks": [_read_chunk(run_dir / CHUNKS / name, path)
+                                      for name in state["buffer"]["chunks"]]}
     return state
+
+
+def _read_chunk(path: Path, checkpoint: Path) -> dict:
+    if not path.exists():
+        raise CheckpointError(f"checkpoint {checkpoint} is missing its replay buffer chunk "
+                              f"{CHUNKS}/{path.name}")
+    try:
+        chunk = torch.load(path, weights_only=True)
+        intact = (chunk["digest"] == chunk_digest(chunk)
+                  and path.stem.endswith("-" + chunk["digest"]))
+    except Exception:  # truncated, garbled or not a torch file
+        intact = False
+    if not intact:
+        raise CheckpointError(f"replay buffer chunk {path} is corrupt")
+    return chunk
 
 
 def check_config(saved: dict, cfg: Config) -> None:

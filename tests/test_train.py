@@ -16,7 +16,7 @@ import torch
 
 import mrher
 from conftest import TINY, rows
-from mrher import nets, provenance
+from mrher import checkpoint, nets, provenance
 from mrher.algos import ALGOS
 from mrher.cli import main
 from mrher.train import Run
@@ -152,6 +152,39 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path, capsys):
     assert main(["train", "--resume", str(run), "--epochs", "2"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("mrher: error: checkpoint") and "corrupt" in err
+    assert len(err.splitlines()) == 1
+
+
+def test_an_epoch_rewrites_only_the_buffer_chunks_its_episodes_went_to(tmp_path, monkeypatch):
+    monkeypatch.setattr(mrher.buffer, "CHUNK_EPISODES", 3)
+    run = tmp_path / "run"
+    train(run, "--algo", "her", "--env", "FetchReach", "--epochs", "1")  # 2 episodes an epoch
+    chunks = run / checkpoint.CHUNKS
+    (first,) = sorted(chunks.iterdir())
+    assert main(["train", "--resume", str(run), "--epochs", "2"]) == 0  # episodes 2, 3
+    names = sorted(p.name for p in chunks.iterdir())
+    assert len(names) == 2 and first.name not in names  # the partial chunk's old file is gone
+    mtime = os.stat(chunks / names[0]).st_mtime_ns
+    assert main(["train", "--resume", str(run), "--epochs", "3"]) == 0  # episodes 4, 5
+    after = sorted(chunks.iterdir())
+    assert after[0].name == names[0] and after[1].name != names[1]  # chunk 0 is full
+    assert os.stat(after[0]).st_mtime_ns == mtime  # ... so its file was not written again
+    resumed = Run.from_dir(run)
+    assert resumed.buffer.n_stored == 6
+
+
+@pytest.mark.parametrize("damage", ["missing", "corrupt"])
+def test_a_damaged_buffer_chunk_is_a_clear_error(tmp_path, capsys, damage):
+    run = tmp_path / "run"
+    train(run, "--algo", "her", "--env", "FetchReach", "--epochs", "1")
+    (chunk,) = (run / checkpoint.CHUNKS).iterdir()
+    if damage == "missing":
+        chunk.unlink()
+    else:
+        chunk.write_bytes(chunk.read_bytes()[:-100])
+    assert main(["train", "--resume", str(run), "--epochs", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mrher: error:") and damage in err and chunk.name in err
     assert len(err.splitlines()) == 1
 
 
