@@ -515,3 +515,29 @@ def test_the_multi_sweeps_jobs_train_with_their_own_flags(tmp_path, algo, env):
         "td3", True, algo != "her")
     # TINY's sizes are not the job's: a sweep would leave this run alone
     assert "--batch-size 16 (job: 512)" in sweep.config_mismatch(job, tmp_path)
+
+
+def test_checkpoint_benchmark_counts_what_a_session_commits(tmp_path, monkeypatch):
+    import importlib.util
+    import sys
+
+    import mrher.buffer
+    from conftest import TINY
+
+    monkeypatch.setattr(mrher.buffer, "CHUNK_EPISODES", 2)
+    run = tmp_path / "run"
+    assert main(["train", "--out", str(run), *TINY, "--algo", "her", "--env", "FetchReach",
+                 "--epochs", "3"]) == 0  # 6 episodes: 3 full chunks
+    path = Path(__file__).parents[1] / "benchmarks" / "checkpoint.py"
+    spec = importlib.util.spec_from_file_location("checkpoint_bench", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    monkeypatch.setattr(sys, "argv", ["checkpoint.py", str(run), "--epochs", "1",
+                                      "--out", str(tmp_path / "out")])
+    bench.main()
+    res = json.loads((tmp_path / "out" / "checkpoint.json").read_text())
+    # one epoch (2 episodes) fills one new chunk: format 3 commits it and checkpoint.pt, not
+    # the 3 chunks already committed
+    assert res["format3_chunks"] == 4
+    assert res["format3_session_commit_mb"] < res["format2_session_commit_mb"]
+    assert (tmp_path / "out" / "checkpoint.md").read_text().startswith("# Checkpoint cost")
