@@ -45,3 +45,31 @@ def test_a_base_that_is_not_a_commit_is_one_line_and_exit_2(tmp_path):
     out = size_report(tmp_path, "no-such-rev")
     assert out.returncode == 2
     assert out.stderr.strip() == "error: BASE 'no-such-rev' is not a commit"
+
+
+STAGE = SCRIPT.parent / "stage_checkpoints.py"
+
+
+def test_stage_checkpoints_adds_runs_in_flight_and_untracks_complete_ones(tmp_path):
+    from conftest import TINY
+    from mrher.cli import main
+
+    git(tmp_path, "init", "-q")
+    (tmp_path / ".gitignore").write_text("results/**/checkpoint.pt\n"
+                                         "results/**/checkpoint_buffer/\n")
+    runs = tmp_path / "results" / "her" / "FetchReach"
+    for seed, epochs in ((0, 1), (1, 2)):
+        assert main(["train", "--out", str(runs / f"seed{seed}"), *TINY, "--algo", "her",
+                     "--env", "FetchReach", "--epochs", str(epochs), "--seed", str(seed)]) == 0
+    # seed 1 is made in flight again: its config plans a third epoch
+    cfg = runs / "seed1" / "config.json"
+    cfg.write_text(cfg.read_text().replace('"epochs": 2', '"epochs": 3'))
+    git(tmp_path, "add", "-f", "results/her/FetchReach/seed0/checkpoint.pt")  # tracked, complete
+    out = subprocess.run([sys.executable, str(STAGE)], cwd=tmp_path, env=ENV,
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    staged = git(tmp_path, "diff", "--cached", "--name-only").split()
+    assert "results/her/FetchReach/seed1/checkpoint.pt" in staged
+    assert any(p.startswith("results/her/FetchReach/seed1/checkpoint_buffer/") for p in staged)
+    assert not any("seed0" in p for p in staged)  # added, then untracked: nothing staged
+    assert (runs / "seed0" / "checkpoint.pt").exists()  # the files stay on disk
