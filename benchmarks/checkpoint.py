@@ -73,19 +73,20 @@ def main() -> None:
     end = files(three)
     added3 = sum(size for name, size in end.items() if name not in base
                  or name == checkpoint.FILE)
+    size2 = (two / checkpoint.FILE).stat().st_size  # format 2 commits its one file whole
     res = {
         "run": args.run_dir, "episodes_at_start": start, "capacity_episodes": buf.max_episodes,
         "episodes_per_epoch": per_epoch,
         "epochs": args.epochs, "cpu": provenance.cpu(), "loadavg_at_start": load0,
-        "format2_checkpoint_mb": (two / checkpoint.FILE).stat().st_size / 1e6,
+        "format2_checkpoint_mb": size2 / 1e6,
         "format3_checkpoint_mb": sum(end.values()) / 1e6,
         "format3_chunks": len(end) - 1,
         "format2_epoch_save_s": t2 / args.epochs, "format3_epoch_save_s": t3 / args.epochs,
-        "format2_session_commit_mb": (two / checkpoint.FILE).stat().st_size / 1e6,
+        "format2_session_commit_mb": size2 / 1e6,
         "format3_session_commit_mb": added3 / 1e6,
     }
     res["epoch_save_3_vs_2"] = res["format3_epoch_save_s"] / res["format2_epoch_save_s"]
-    res["session_commit_3_vs_2"] = added3 / (two / checkpoint.FILE).stat().st_size
+    res["session_commit_3_vs_2"] = added3 / size2
     shutil.rmtree(work)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -117,7 +117,7 @@ class EpisodeBuffer:
         """A state of any checkpoint format: chunks (3), the whole buffer packed (2), or raw
         tensors with the achieved goals, which are dropped (1). A chunked state must have
         this buffer's chunk size."""
-        n = state.get("episodes", state["obs"].shape[0] if "obs" in state else 0)
+        n = state["episodes"] if "episodes" in state else state["obs"].shape[0]  # format 1
         shapes = {k: getattr(self, k).shape[1:] for k in ARRAYS}
         if "chunks" in state:
             if state["chunk_episodes"] != self.chunk_episodes:
