@@ -60,7 +60,10 @@ def write(run_dir: Path, state: dict) -> None:
             os.remove(run_dir / CHUNKS / stale)
 
 
-def read(run_dir: Path) -> dict:
+def read(run_dir: Path, buffer: bool = True) -> dict:
+    """The checkpoint's state. With `buffer=False` the replay buffer's chunk files are
+    neither read nor checked: a policy export needs only the agent, and a large buffer costs
+    seconds to read (`state["buffer"]` then still names its chunks)."""
     path = run_dir / FILE
     if not path.exists():
         raise CheckpointError(f"no checkpoint in {run_dir} (expected {path})")
@@ -70,7 +73,7 @@ def read(run_dir: Path) -> dict:
         raise CheckpointError(f"checkpoint {path} is corrupt: {type(e).__name__}") from None
     if not isinstance(state, dict) or state.get("format") not in FORMATS:
         raise CheckpointError(f"checkpoint {path} has an unknown format")
-    if state["format"] >= 3:
+    if buffer and state["format"] >= 3:
         state["buffer"] = {**state["buffer"],
                            "chunks": [_read_chunk(run_dir / CHUNKS / name, path)
                                       for name in state["buffer"]["chunks"]]}

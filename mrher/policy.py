@@ -81,7 +81,7 @@ class Policy:
         from mrher.envs import make_env
 
         cfg = checkpoint.load_config(run_dir)
-        saved = checkpoint.read(run_dir)
+        saved = checkpoint.read(run_dir, buffer=False)
         state = saved["agent"]
         env = make_env(cfg.env, episode_steps=cfg.episode_steps)
         space = env.observation_space

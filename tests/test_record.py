@@ -100,3 +100,20 @@ def test_cli_eval_pretrained_and_errors(capsys):
     assert main(["eval", "--pretrained", "NoSuchTask"]) == 2
     assert "NoSuchTask" in capsys.readouterr().err
     assert main(["eval"]) == 2
+
+
+def test_policy_reads_a_run_without_its_replay_buffer(run_dir, tmp_path, capsys):
+    """An export needs only the agent: a run copied without its buffer chunks (say, fetched
+    without them) still gives the same policy, while a resume of it is still refused."""
+    import shutil
+
+    from mrher.checkpoint import CHUNKS
+
+    bare = tmp_path / "bare"
+    shutil.copytree(run_dir, bare, ignore=shutil.ignore_patterns(CHUNKS))
+    assert not (bare / CHUNKS).exists() and (run_dir / CHUNKS).is_dir()
+    obs, goal = np.ones(10, np.float32), np.full(3, 1.3, np.float32)
+    np.testing.assert_array_equal(Policy.from_run(bare).act(obs, goal),
+                                  Policy.from_run(run_dir).act(obs, goal))
+    assert main(["train", "--resume", str(bare), "--epochs", "2"]) == 2
+    assert "missing its replay buffer chunk" in capsys.readouterr().err
