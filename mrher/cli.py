@@ -65,7 +65,7 @@ def _note_emulated_bf16(precision: str) -> None:
     from mrher import nets
 
     if precision == "bf16" and not nets.NATIVE_BF16:
-        print("note: this CPU has no native bf16 multiply (no AVX-512 or AMX), so bf16 is "
+        print("note: this CPU has no bf16 multiply (no avx512_bf16 or AMX), so bf16 is "
               "emulated in fp32, no faster than --precision fp32 here; it keeps the numerics "
               "of the committed bf16 results (docs/fast-path.md)")
 

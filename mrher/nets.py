@@ -38,17 +38,41 @@ class Dense(nn.Linear):
         return torch.mm(x, self.weight.t()).add_(self.bias)
 
 
-# Whether oneDNN multiplies bf16 on this CPU (AVX-512 or AMX). Elsewhere (AVX2 only) torch's
-# bf16 matmul falls back to a kernel many times slower than fp32 (docs/fast-path.md), and the
-# fused kernel below does not exist, so the bf16 path emulates: its bf16 values are held in
+# Whether this CPU multiplies bf16 in hardware (AVX-512 with avx512_bf16, or AMX). Elsewhere
+# the bf16 path emulates: on AVX2 only, torch's bf16 matmul falls back to a kernel many times
+# slower than fp32 and the fused kernel below does not exist; on AVX-512 without avx512_bf16,
+# oneDNN runs bf16 but converts in software, several times slower than the emulation below
+# (docs/fast-path.md, benchmarks/bf16_kernels.py). The emulation holds its bf16 values in
 # fp32 tensors (`HELD`), multiplied in fp32 and each product rounded once to bf16. That is
 # oneDNN's arithmetic (a product of two bf16 numbers is exact in fp32, sums accumulate in
 # fp32, the output is rounded once), so a run keeps its numerics on either kind of CPU and
 # only the summation order differs, as it does between any two GEMM kernels. Holding them in
 # fp32 rather than widening bf16 operands at every multiply saves a pass over each operand.
+BF16_FLAGS = ("avx512_bf16", "amx_bf16")  # /proc/cpuinfo's names of a bf16 multiply
+
+
+def cpu_multiplies_bf16(cpuinfo: str | None) -> bool | None:
+    """Whether the CPU described by the text of /proc/cpuinfo has a bf16 multiply; None when
+    that text is missing (not Linux) and says nothing."""
+    if cpuinfo is None:
+        return None
+    flags = next((line.split(":", 1)[1].split() for line in cpuinfo.splitlines()
+                  if line.startswith("flags")), [])
+    return any(flag in flags for flag in BF16_FLAGS)
+
+
+def _read_cpuinfo() -> str | None:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return f.read()
+    except OSError:
+        return None
+
+
 NATIVE_BF16 = bool(torch.backends.mkldnn.is_available()
                    and hasattr(torch.ops.mkldnn, "_linear_pointwise")
-                   and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+                   and torch.ops.mkldnn._is_mkldnn_bf16_supported()
+                   and cpu_multiplies_bf16(_read_cpuinfo()) is not False)
 HELD = LOW if NATIVE_BF16 else torch.float32
 
 
