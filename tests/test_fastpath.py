@@ -82,7 +82,7 @@ def test_emulated_bf16_is_onednns_arithmetic_with_one_rounding():
     assert _within_a_bf16_ulp(ours, exact)
     product = nets._mm_emulated(x.float(), w.float().t())
     assert _within_a_bf16_ulp(product, (x.double() @ w.double().t()).to(torch.bfloat16))
-    if nets.NATIVE_BF16:
+    if torch.ops.mkldnn._is_mkldnn_bf16_supported():  # oneDNN's bf16, native or not
         assert _within_a_bf16_ulp(nets._linear_relu_fused(x, w, b), ours)
         assert _within_a_bf16_ulp(nets._mm_native(x, w.t()), product)
 
@@ -143,9 +143,22 @@ def test_bf16_on_a_cpu_without_native_bf16_says_so(tmp_path, capsys, monkeypatch
     monkeypatch.setattr(nets, "NATIVE_BF16", native)
     args = ["--algo", "her", "--env", "FetchReach", "--epochs", "1", *TINY]
     assert main(["train", "--out", str(tmp_path / "bf16"), "--precision", "bf16", *args]) == 0
-    assert ("no native bf16" in capsys.readouterr().out) == (not native)
+    assert ("no bf16 multiply" in capsys.readouterr().out) == (not native)
     assert main(["train", "--out", str(tmp_path / "fp32"), "--precision", "fp32", *args]) == 0
     assert "no native bf16" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("flags", "native"), [
+    ("fpu sse2 avx2 fma", False),                        # AVX2 only (Zen 1-3)
+    ("fpu avx2 avx512f avx512bw avx512vl", False),       # AVX-512 without a bf16 multiply
+    ("fpu avx2 avx512f avx512_bf16 avx512_vnni", True),  # Zen 5, Cooper Lake
+    ("fpu avx512f avx512_bf16 amx_bf16 amx_tile", True),  # Sapphire Rapids
+])
+def test_bf16_is_native_only_where_the_cpu_multiplies_it(flags, native):
+    cpuinfo = f"processor\t: 0\nmodel name\t: Some CPU\nflags\t\t: {flags}\n\n"
+    assert nets.cpu_multiplies_bf16(cpuinfo) is native
+    assert nets.cpu_multiplies_bf16("processor\t: 0\n") is False  # no flags line: none
+    assert nets.cpu_multiplies_bf16(None) is None  # no /proc/cpuinfo: oneDNN decides
 
 
 @pytest.mark.parametrize("name", ["FetchPush", "Drawer"])
