@@ -73,7 +73,6 @@ NATIVE_BF16 = bool(torch.backends.mkldnn.is_available()
                    and hasattr(torch.ops.mkldnn, "_linear_pointwise")
                    and torch.ops.mkldnn._is_mkldnn_bf16_supported()
                    and cpu_multiplies_bf16(_read_cpuinfo()) is not False)
-HELD = LOW if NATIVE_BF16 else torch.float32
 
 
 def _round_native(t: torch.Tensor) -> torch.Tensor:
@@ -107,13 +106,21 @@ def _linear_relu_emulated(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> 
     return _round_emulated(torch.mm(x, w.t()).add_(b).relu_())
 
 
-# the bf16 path's operations on held values: round to bf16, multiply, bias gradient, layer
-if NATIVE_BF16:
-    _round, _mm_low, _sum_low, _linear_relu = (_round_native, _mm_native,
-                                               lambda g: g.sum(0), _linear_relu_fused)
-else:
-    _round, _mm_low, _sum_low, _linear_relu = (_round_emulated, _mm_emulated, _sum_emulated,
-                                               _linear_relu_emulated)
+def use_native_bf16(native: bool) -> None:
+    """Choose the bf16 path's operations on held values (round to bf16, multiply, bias
+    gradient, layer): oneDNN's bf16 kernels or the fp32 emulation. Chosen at import from the
+    CPU; benchmarks/bf16_path.py times both. Networks made or synced after the call use it."""
+    global NATIVE_BF16, HELD, _round, _mm_low, _sum_low, _linear_relu
+    NATIVE_BF16, HELD = native, (LOW if native else torch.float32)
+    if native:
+        _round, _mm_low, _sum_low, _linear_relu = (_round_native, _mm_native,
+                                                   lambda g: g.sum(0), _linear_relu_fused)
+    else:
+        _round, _mm_low, _sum_low, _linear_relu = (_round_emulated, _mm_emulated,
+                                                   _sum_emulated, _linear_relu_emulated)
+
+
+use_native_bf16(NATIVE_BF16)
 
 
 class _LowPrecisionMLP(torch.autograd.Function):

@@ -87,6 +87,28 @@ def test_emulated_bf16_is_onednns_arithmetic_with_one_rounding():
         assert _within_a_bf16_ulp(nets._mm_native(x, w.t()), product)
 
 
+@pytest.mark.skipif(not torch.ops.mkldnn._is_mkldnn_bf16_supported(), reason="no oneDNN bf16")
+def test_both_bf16_paths_compute_the_same_network_up_to_summation_order():
+    chosen = nets.NATIVE_BF16
+    torch.manual_seed(2)
+    x = torch.randn(64, 10)
+    try:
+        nets.use_native_bf16(True)
+        onednn = mlp(10, 3, 64, 3, "bf16")
+        assert onednn.low[0].dtype == torch.bfloat16
+        out, grads = onednn(x), _grads(onednn, x)
+        nets.use_native_bf16(False)
+        emulated = mlp(10, 3, 64, 3, "bf16")
+        emulated.load_state_dict(onednn.state_dict())
+        emulated.sync()
+        assert emulated.low[0].dtype == torch.float32
+        assert torch.allclose(emulated(x), out, rtol=2.0**-6, atol=1e-4)
+        for g, r in zip(_grads(emulated, x), grads, strict=True):
+            assert (g - r).norm() <= 0.02 * r.norm()
+    finally:
+        nets.use_native_bf16(chosen)
+
+
 def test_bf16_gradients_follow_the_fp32_ones():
     torch.manual_seed(1)
     net, ref = mlp(10, 3, 64, 3, "bf16"), mlp(10, 3, 64, 3, "fp32")
