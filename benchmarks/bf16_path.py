@@ -19,13 +19,12 @@ Writes bf16_path.json and bf16_path.md there. On a CPU where oneDNN has no bf16 
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
-from throughput import B, H, bench_iteration, best_ms, fill, her_batch, tiny_run
+from throughput import B, H, bench_iteration, best_ms, fill, her_batch, save, tiny_run
 
 from mrher import nets, provenance
 
@@ -83,11 +82,7 @@ def main() -> None:
             res["her_iteration_ms"][path] = it["her_iteration_ms"]
             res["mrher_iteration_ms"][path] = it["mrher_iteration_ms"]
     nets.use_native_bf16(chosen)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "bf16_path.json").write_text(json.dumps(res, indent=2) + "\n")
-    (out / "bf16_path.md").write_text(report(res) + "\n")
-    print(report(res))
+    save(Path(args.out), "bf16_path", res, report(res))
 
 
 def report(res: dict) -> str:

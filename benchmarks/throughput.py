@@ -345,11 +345,15 @@ def main() -> None:
     res["versions"] = {"torch": torch.__version__,
                        "stable-baselines3": stable_baselines3.__version__,
                        "numpy": np.__version__}
-    out = Path(args.out)
+    save(Path(args.out), "throughput", res, report(res))
+
+
+def save(out: Path, name: str, res: dict, md: str) -> None:
+    """A benchmark's record: out/name.json (every number) and out/name.md (printed too)."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "throughput.json").write_text(json.dumps(res, indent=2) + "\n")
-    (out / "throughput.md").write_text(report(res) + "\n")
-    print(report(res))
+    (out / f"{name}.json").write_text(json.dumps(res, indent=2) + "\n")
+    (out / f"{name}.md").write_text(md + "\n")
+    print(md)
 
 
 def report(res: dict) -> str:
