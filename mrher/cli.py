@@ -15,6 +15,49 @@ from mrher.config import RESUME_FREE_FIELDS, Config, ConfigError, Diverged, fiel
 
 TYPES = {"int": int, "float": float, "str": str}
 DIVERGED = 3  # exit code of a run stopped by the divergence guard
+STOPPED = 4  # exit code of a run stopped by --stop-by before its last epoch
+STOP_BY_HELP = ("stop cleanly, checkpoint written, before an epoch that would end after this "
+                "time: HH:MM (its next occurrence), an ISO date and time, or a duration from "
+                "now such as 2h30m or 90m")
+
+
+def parse_stop_by(text: str, now: float | None = None) -> float:
+    """`--stop-by` as a `time.time()`: HH:MM (local time, its next occurrence), an ISO date
+    and time (local unless it names a zone), or a duration from now (2h, 90m, 1h30m)."""
+    import datetime as dt
+    import re
+    import time
+
+    now = time.time() if now is None else now
+    duration = re.fullmatch(r"(?:(\d+)h)?(?:(\d+)m)?", text.strip())
+    if duration and any(duration.groups()):
+        hours, minutes = (int(g or 0) for g in duration.groups())
+        return now + 3600 * hours + 60 * minutes
+    try:
+        if re.fullmatch(r"\d{1,2}:\d{2}", text.strip()):
+            hour, minute = (int(x) for x in text.split(":"))
+            at = dt.datetime.fromtimestamp(now).replace(hour=hour, minute=minute, second=0,
+                                                        microsecond=0)
+            if at.timestamp() <= now:
+                at += dt.timedelta(days=1)
+            return at.timestamp()
+        return dt.datetime.fromisoformat(text.strip()).timestamp()
+    except ValueError:
+        raise ConfigError(f"--stop-by {text!r}: expected HH:MM, an ISO date and time "
+                          "(2026-12-22T09:05) or a duration (2h30m, 90m)") from None
+
+
+def _without_stop_by(argv: list[str]) -> list[str]:
+    """argv without `--stop-by WHEN`: command.txt records what reproduces the run."""
+    out, skip = [], False
+    for a in argv:
+        if skip or a.startswith("--stop-by="):
+            skip = False
+            continue
+        skip = a == "--stop-by"
+        if not skip:
+            out.append(a)
+    return out
 
 
 class _Parser(argparse.ArgumentParser):
@@ -75,6 +118,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
     from mrher.train import Run
 
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)}
+    stop_by = None if args.stop_by is None else parse_stop_by(args.stop_by)
     if args.resume:
         run_dir = Path(args.resume)
         checkpoint.load_config(run_dir)  # a clear error before the lock for a non-run dir
@@ -96,11 +140,17 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         if (run_dir / checkpoint.FILE).exists():
             raise ConfigError(f"{run_dir} already holds a run; continue it with "
                               f"--resume {run_dir}, or pick another --out")
-        (run_dir / "command.txt").write_text("mrher " + shlex.join(argv) + "\n")
+        (run_dir / "command.txt").write_text("mrher " + shlex.join(_without_stop_by(argv))
+                                             + "\n")
         run = Run(cfg, run_dir)
     _note_emulated_bf16(cfg.precision)
-    run.train()
+    finished = run.train(stop_by)
     lock.close()
+    if not finished:
+        print(f"{cfg.algo} {cfg.env} seed {cfg.seed}: stopped at epoch {run.epoch} of "
+              f"{run.epochs} ({run.env_steps} env steps), as --stop-by {args.stop_by} asks; "
+              f"continue with: mrher train --resume {run_dir}", flush=True)
+        return STOPPED
     print(f"{cfg.algo} {cfg.env} seed {cfg.seed}: {run.epoch} epochs, {run.env_steps} env steps"
           f" -> {run_dir / 'progress.csv'}")
     return 0
@@ -216,6 +266,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     jobs = _only(_only(specs.spec(args.spec, seeds), "labels", args.labels, args.spec),
                  "envs", args.envs, args.spec)
     root = Path(args.root)
+    stop_by = None if args.stop_by is None else parse_stop_by(args.stop_by)
 
     def report(job, what):
         print(f"{job.label} {job.env} seed {job.seed}: {what}", flush=True)
@@ -226,11 +277,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                   f"{job.run_dir(root)}")
         return 0
     if args.ray:
-        results = sweep.run_ray(jobs, root, args.ray, args.jobs, report)
+        results = sweep.run_ray(jobs, root, args.ray, args.jobs, report, stop_by)
     else:
-        results = sweep.run_local(jobs, root, args.jobs, report)
+        results = sweep.run_local(jobs, root, args.jobs, report, stop_by)
     failed = [j for j, what in results if what.startswith("failed")]
-    print(f"{len(results) - len(failed)} of {len(results)} runs done")
+    left = sum(what.startswith(("stopped", "not started")) for _, what in results)
+    print(f"{len(results) - len(failed) - left} of {len(results)} runs done"
+          + (f", {left} left for later (--stop-by)" if left else ""))
     return 1 if failed else 0
 
 
@@ -278,6 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train an algorithm on a task (default: MRHER on FetchPush)")
     t.add_argument("--out", help="run directory (default: runs/ALGO/ENV/seedN)")
     t.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    t.add_argument("--stop-by", metavar="WHEN", help=STOP_BY_HELP)
     _add_config_flags(t)
     e = sub.add_parser("eval", help="success rate of a run's saved policy (or a shipped one)")
     e.add_argument("run_dir", nargs="?")
@@ -301,6 +355,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--labels", help="only these comma-separated labels (e.g. iher,mher)")
     sw.add_argument("--envs", help="only these comma-separated tasks (e.g. Drawer,Insert)")
     sw.add_argument("--dry-run", action="store_true", help="list the runs and their state")
+    sw.add_argument("--stop-by", metavar="WHEN", help=STOP_BY_HELP + "; later runs are not "
+                    "started")
     rc = sub.add_parser("record", help="render a run's saved policy to MP4 or GIF")
     rc.add_argument("run_dir", nargs="?")
     rc.add_argument("--pretrained", metavar="TASK", help="a policy shipped with mrher")

@@ -39,6 +39,13 @@ class EpochLogger:
             w.writeheader()
             w.writerows(rows[:epochs])
 
+    def last_epoch_seconds(self) -> float | None:
+        """The training wall time of the last logged epoch (`wall_s` counts up over a run),
+        None before any."""
+        with open(self.path, newline="") as f:
+            walls = [float(r["wall_s"]) for r in csv.DictReader(f)][-2:]
+        return walls[-1] - (walls[0] if len(walls) == 2 else 0.0) if walls else None
+
     def write(self, row: dict[str, float]) -> None:
         with open(self.path, "a", newline="") as f:
             csv.DictWriter(f, fieldnames=self.columns).writerow(

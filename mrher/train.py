@@ -300,11 +300,17 @@ class Run:
             cols += [k + self._suffix(j) for k in stats]
         return cols
 
-    def train(self) -> None:
-        """Train to `epochs`, logging and checkpointing after every epoch. A fresh run first
-        writes its config.json and versions.json, so `Run.from_dir` can continue it; a
-        resumed one that trains further notes the commit and CPU it continues with (a
-        finished one, resumed again, trains nothing and notes nothing)."""
+    def train(self, stop_by: float | None = None) -> bool:
+        """Train to `epochs`, logging and checkpointing after every epoch; return whether the
+        run got there. A fresh run first writes its config.json and versions.json, so
+        `Run.from_dir` can continue it; a resumed one that trains further notes the commit
+        and CPU it continues with (a finished one, resumed again, trains nothing and notes
+        nothing).
+
+        With `stop_by` (a `time.time()`), the run stops cleanly, its checkpoint written,
+        before an epoch that would end after it at the pace of the last epoch (a resumed
+        run's first: the last one in progress.csv). A fresh run has no pace yet and trains
+        its first epoch whatever the time."""
         cfg = self.cfg
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if self.epoch == 0:  # a fresh run (a resumed one has a checkpoint of epoch >= 1)
@@ -317,8 +323,12 @@ class Run:
         bar = tqdm(total=total, initial=self.epoch * cfg.episodes_per_epoch,
                    disable=not cfg.progress, desc=f"{cfg.algo} {cfg.env} s{cfg.seed}",
                    unit="traj", dynamic_ncols=True)
+        pace = logger.last_epoch_seconds()
         try:
             while self.epoch < self.epochs:
+                if stop_by is not None and pace is not None and time.time() + pace > stop_by:
+                    return False
+                started = time.time()
                 row = self.train_epoch(bar)
                 self.check_finite(row)
                 logger.write(row)
@@ -328,9 +338,11 @@ class Run:
                     print(f"epoch {self.epoch}/{self.epochs} env_steps {self.env_steps} "
                           f"test_success {row['test_success']:.2f} wall {row['wall_s']:.0f}s",
                           flush=True)
+                pace = time.time() - started
         finally:
             bar.close()
             logger.close()
+        return True
 
     def _suffix(self, j: int) -> str:
         """What subtask j's logged quantities are suffixed with (none for the task)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcntl
 import json
 import shlex
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -296,6 +297,29 @@ def test_a_sweep_reports_a_diverged_run_and_goes_on(tmp_path, monkeypatch):
     jobs = specs.smoke((0,))[:2]
     results = sweep.run_local(jobs, tmp_path, 1, lambda job, what: None)
     assert [what.split(" ")[0] for _, what in results] == ["diverged", "trained"]
+
+
+def test_a_sweep_with_stop_by_passes_it_on_and_starts_nothing_after_a_stop(tmp_path,
+                                                                           monkeypatch):
+    import time
+
+    calls = []
+
+    def call(argv, **kwargs):
+        calls.append(argv)
+        return 4  # mrher.cli.STOPPED: the first run stops at the time given
+
+    monkeypatch.setattr(sweep.subprocess, "call", call)
+    jobs = specs.smoke((0,))[:3]
+    soon = time.time() + 3600
+    results = sweep.run_local(jobs, tmp_path, 1, lambda job, what: None, soon)
+    whats = [what for _, what in results]
+    assert whats[0].startswith("stopped by --stop-by") and len(whats) == 3
+    assert whats[1:] == ["not started: an earlier run stopped at --stop-by"] * 2
+    assert len(calls) == 1 and calls[0][-2] == "--stop-by"
+    assert abs(datetime.fromisoformat(calls[0][-1]).timestamp() - soon) < 1
+    _, what = sweep.execute(jobs[1], tmp_path, time.time() - 1)
+    assert what == "not started: past --stop-by" and len(calls) == 1
 
 
 def test_figure_band_is_a_bootstrap_at_5_seeds_and_the_range_below():

@@ -19,6 +19,7 @@ from conftest import TINY, rows
 from mrher import checkpoint, nets, provenance
 from mrher.algos import ALGOS
 from mrher.cli import main
+from mrher.config import ConfigError
 from mrher.train import Run
 
 
@@ -286,3 +287,40 @@ def test_sges_actor_is_checked_and_old_runs_keep_the_tasks_policy(tmp_path, caps
 
     assert Config.from_dict({}).sges_actor == "task"  # a config.json from before the field
     assert Config().sges_actor == "subtask"
+
+
+def test_stop_by_stops_after_a_whole_epoch_and_the_resume_equals_uninterrupted(tmp_path,
+                                                                                capsys):
+    args = [*TINY, "--algo", "her", "--env", "FetchReach", "--epochs", "3"]
+    assert main(["train", "--out", str(tmp_path / "straight"), *args]) == 0
+    past = "2000-01-01T00:00"
+    # a fresh run has no pace yet: it trains its first epoch, then stops before the second
+    assert main(["train", "--out", str(tmp_path / "stopped"), *args, "--stop-by", past]) == 4
+    out = capsys.readouterr().out
+    assert "stopped at epoch 1 of 3" in out and f"--resume {tmp_path / 'stopped'}" in out
+    assert len(rows(tmp_path / "stopped")) == 1
+    assert "--stop-by" not in (tmp_path / "stopped" / "command.txt").read_text()
+    # resumed, it has the last epoch's pace: past the time, it trains nothing
+    assert main(["train", "--resume", str(tmp_path / "stopped"), "--stop-by", past]) == 4
+    assert len(rows(tmp_path / "stopped")) == 1
+    # with time to spare it finishes, exactly as a run never stopped
+    assert main(["train", "--resume", str(tmp_path / "stopped"), "--stop-by", "3h"]) == 0
+    assert rows(tmp_path / "stopped") == rows(tmp_path / "straight")
+    assert main(["train", "--resume", str(tmp_path / "stopped"), "--stop-by", "soon"]) == 2
+    assert "--stop-by 'soon'" in capsys.readouterr().err
+
+
+def test_stop_by_reads_a_time_of_day_a_date_or_a_duration():
+    import datetime as dt
+
+    from mrher.cli import parse_stop_by
+
+    now = dt.datetime(2026, 12, 22, 8, 30).timestamp()
+    assert parse_stop_by("2h30m", now) == now + 9000
+    assert parse_stop_by("90m", now) == parse_stop_by("1h30m", now) == now + 5400
+    assert parse_stop_by("09:05", now) == now + 35 * 60  # today's
+    assert parse_stop_by("08:00", now) == now + (24 * 60 - 30) * 60  # tomorrow's
+    assert parse_stop_by("2026-12-22T09:05", now) == now + 35 * 60
+    for bad in ("", "h", "25:00", "9:5", "tomorrow"):
+        with pytest.raises(ConfigError, match="--stop-by"):
+            parse_stop_by(bad, now)

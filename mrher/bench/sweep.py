@@ -15,8 +15,11 @@ import json
 import os
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
+from datetime import datetime
 from pathlib import Path
 
 from mrher.bench.specs import Job
@@ -91,8 +94,9 @@ def state(job: Job, root: Path) -> str:
     return "to run"
 
 
-def execute(job: Job, root: Path) -> tuple[Job, str]:
-    """Run one job to completion (or skip it). Returns the job and what happened."""
+def execute(job: Job, root: Path, stop_by: float | None = None) -> tuple[Job, str]:
+    """Run one job to completion (or skip it), or with `stop_by` (a `time.time()`) until
+    `mrher train --stop-by` stops it. Returns the job and what happened."""
     run_dir = job.run_dir(root)
     differs = config_mismatch(job, root)
     if differs:
@@ -104,12 +108,19 @@ def execute(job: Job, root: Path) -> tuple[Job, str]:
         argv, what = ["train", "--resume", str(run_dir), "--no-progress"], "resumed"
     else:
         argv, what = job.argv(root), "trained"
+    if stop_by is not None:
+        if time.time() >= stop_by:
+            return job, "not started: past --stop-by"
+        argv += ["--stop-by", datetime.fromtimestamp(stop_by).isoformat(timespec="seconds")]
     run_dir.mkdir(parents=True, exist_ok=True)
     with open(run_dir / "train.log", "a") as log:
         code = subprocess.call([sys.executable, "-m", "mrher.cli", *argv], stdout=log,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     if code == 3:  # mrher.cli.DIVERGED: its last good checkpoint is kept
         return job, "diverged (exit 3): resume it with a changed config or leave it"
+    if code == 4:  # mrher.cli.STOPPED
+        return job, (f"stopped by --stop-by at epoch {completed_epochs(run_dir)} of "
+                     f"{planned_epochs(run_dir)}; the sweep resumes it")
     if code != 0:
         tail = (run_dir / "train.log").read_text().strip().splitlines()[-1:]
         return job, f"failed (exit {code}): {tail[0] if tail else ''}"
@@ -117,28 +128,40 @@ def execute(job: Job, root: Path) -> tuple[Job, str]:
 
 
 def run_local(jobs: Iterable[Job], root: Path, n_jobs: int,
-              report: Callable[[Job, str], None]) -> list[tuple[Job, str]]:
-    """Run jobs with `n_jobs` at a time, one process each."""
-    out = []
+              report: Callable[[Job, str], None],
+              stop_by: float | None = None) -> list[tuple[Job, str]]:
+    """Run jobs with `n_jobs` at a time, one process each. Once `stop_by` has stopped one
+    run, no later one starts: a fresh run has no pace yet and would train an epoch past it."""
+    out, stopped = [], threading.Event()
+
+    def one(job: Job) -> tuple[Job, str]:
+        if stopped.is_set():
+            return job, "not started: an earlier run stopped at --stop-by"
+        job, what = execute(job, root, stop_by)
+        if what.startswith("stopped"):
+            stopped.set()
+        return job, what
+
     with ThreadPoolExecutor(max_workers=n_jobs) as pool:
-        for job, what in pool.map(lambda j: execute(j, root), jobs):
+        for job, what in pool.map(one, jobs):
             report(job, what)
             out.append((job, what))
     return out
 
 
-def _ray_execute(job: Job, root: Path) -> tuple[Job, str]:
+def _ray_execute(job: Job, root: Path, stop_by: float | None) -> tuple[Job, str]:
     # Ray starts workers at niceness 15: beside other work on the node a run would crawl.
     # A run is a full-core job, so take normal priority back where we may (root can).
     try:
         os.setpriority(os.PRIO_PROCESS, 0, 0)
     except PermissionError:
         pass
-    return execute(job, root)
+    return execute(job, root, stop_by)
 
 
 def run_ray(jobs: Iterable[Job], root: Path, address: str, n_jobs: int,
-            report: Callable[[Job, str], None]) -> list[tuple[Job, str]]:
+            report: Callable[[Job, str], None],
+            stop_by: float | None = None) -> list[tuple[Job, str]]:
     """Run jobs as Ray tasks of one CPU each. `address` is a cluster address, or `local` to
     start a Ray instance on this machine with `n_jobs` CPUs. The results root must be on a
     file system that every node sees."""
@@ -156,7 +179,7 @@ def run_ray(jobs: Iterable[Job], root: Path, address: str, n_jobs: int,
             ray.init(address=address, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=1)(_ray_execute)
-        pending = {task.remote(j, root.resolve()): j for j in jobs}
+        pending = {task.remote(j, root.resolve(), stop_by): j for j in jobs}
         out = []
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
