@@ -39,7 +39,7 @@ def bench_layer(reps: int, inner: int) -> dict:
     xe, we, be = (t.float() for t in (xl, wl, bl))  # bf16 values held in fp32
     out = {"fp32": best_ms(lambda: torch.mm(x, w.t()).add_(b).relu_(), reps, inner),
            "emulated": best_ms(lambda: nets._linear_relu_emulated(xe, we, be), reps, inner)}
-    if onednn_has_bf16():
+    if nets.ONEDNN_BF16:
         out["onednn"] = best_ms(lambda: nets._linear_relu_fused(xl, wl, bl), reps, inner)
     return out
 
@@ -51,11 +51,6 @@ def bench_update(tmp: Path, name: str, precision: str, reps: int, inner: int) ->
     rng = np.random.default_rng(0)
     batches = iter([her_batch(run, rng) for _ in range(max(2, inner // 5) + reps * inner)])
     return best_ms(lambda: run.agent.update(next(batches), 0), reps, inner)
-
-
-def onednn_has_bf16() -> bool:
-    return bool(torch.backends.mkldnn.is_available()
-                and torch.ops.mkldnn._is_mkldnn_bf16_supported())
 
 
 def main() -> None:
@@ -71,7 +66,7 @@ def main() -> None:
                  "chosen": "onednn" if chosen else "emulated",
                  "layer_ms": bench_layer(reps, 3 * inner),
                  "update_ms": {}, "her_iteration_ms": {}, "mrher_iteration_ms": {}}
-    paths = [q for q in PATHS if q != "onednn" or onednn_has_bf16()]
+    paths = [q for q in PATHS if q != "onednn" or nets.ONEDNN_BF16]
     with tempfile.TemporaryDirectory() as d:
         for path in paths:
             if path != "fp32":

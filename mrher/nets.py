@@ -42,7 +42,7 @@ class Dense(nn.Linear):
 # the bf16 path emulates: on AVX2 only, torch's bf16 matmul falls back to a kernel many times
 # slower than fp32 and the fused kernel below does not exist; on AVX-512 without avx512_bf16,
 # oneDNN runs bf16 but converts in software, several times slower than the emulation below
-# (docs/fast-path.md, benchmarks/bf16_kernels.py). The emulation holds its bf16 values in
+# (docs/fast-path.md, benchmarks/bf16_path.py). The emulation holds its bf16 values in
 # fp32 tensors (`HELD`), multiplied in fp32 and each product rounded once to bf16. That is
 # oneDNN's arithmetic (a product of two bf16 numbers is exact in fp32, sums accumulate in
 # fp32, the output is rounded once), so a run keeps its numerics on either kind of CPU and
@@ -61,7 +61,8 @@ def cpu_multiplies_bf16(cpuinfo: str | None) -> bool | None:
     return any(flag in flags for flag in BF16_FLAGS)
 
 
-def _read_cpuinfo() -> str | None:
+def read_cpuinfo() -> str | None:
+    """The text of /proc/cpuinfo, None where there is none (not Linux)."""
     try:
         with open("/proc/cpuinfo") as f:
             return f.read()
@@ -69,10 +70,11 @@ def _read_cpuinfo() -> str | None:
         return None
 
 
-NATIVE_BF16 = bool(torch.backends.mkldnn.is_available()
+# whether oneDNN runs bf16 here at all (in hardware or converting in software)
+ONEDNN_BF16 = bool(torch.backends.mkldnn.is_available()
                    and hasattr(torch.ops.mkldnn, "_linear_pointwise")
-                   and torch.ops.mkldnn._is_mkldnn_bf16_supported()
-                   and cpu_multiplies_bf16(_read_cpuinfo()) is not False)
+                   and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+NATIVE_BF16 = ONEDNN_BF16 and cpu_multiplies_bf16(read_cpuinfo()) is not False
 
 
 def _round_native(t: torch.Tensor) -> torch.Tensor:

@@ -38,16 +38,11 @@ def cpu() -> str:
     its numerics but not its bit-for-bit trajectory."""
     import torch
 
-    from mrher.nets import NATIVE_BF16
+    from mrher.nets import NATIVE_BF16, read_cpuinfo
 
-    name = platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                name = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    name = next((line.split(":", 1)[1].strip()
+                 for line in (read_cpuinfo() or "").splitlines()
+                 if line.startswith("model name")), platform.machine())
     bf16 = "native" if NATIVE_BF16 else "emulated"
     return f"{name} ({torch.backends.cpu.get_cpu_capability()}, bf16 {bf16})"
 

@@ -82,12 +82,12 @@ def test_emulated_bf16_is_onednns_arithmetic_with_one_rounding():
     assert _within_a_bf16_ulp(ours, exact)
     product = nets._mm_emulated(x.float(), w.float().t())
     assert _within_a_bf16_ulp(product, (x.double() @ w.double().t()).to(torch.bfloat16))
-    if torch.ops.mkldnn._is_mkldnn_bf16_supported():  # oneDNN's bf16, native or not
+    if nets.ONEDNN_BF16:  # oneDNN's bf16, native or not
         assert _within_a_bf16_ulp(nets._linear_relu_fused(x, w, b), ours)
         assert _within_a_bf16_ulp(nets._mm_native(x, w.t()), product)
 
 
-@pytest.mark.skipif(not torch.ops.mkldnn._is_mkldnn_bf16_supported(), reason="no oneDNN bf16")
+@pytest.mark.skipif(not nets.ONEDNN_BF16, reason="no oneDNN bf16")
 def test_both_bf16_paths_compute_the_same_network_up_to_summation_order():
     chosen = nets.NATIVE_BF16
     torch.manual_seed(2)
@@ -167,7 +167,7 @@ def test_bf16_on_a_cpu_without_native_bf16_says_so(tmp_path, capsys, monkeypatch
     assert main(["train", "--out", str(tmp_path / "bf16"), "--precision", "bf16", *args]) == 0
     assert ("no bf16 multiply" in capsys.readouterr().out) == (not native)
     assert main(["train", "--out", str(tmp_path / "fp32"), "--precision", "fp32", *args]) == 0
-    assert "no native bf16" not in capsys.readouterr().out
+    assert "no bf16 multiply" not in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(("flags", "native"), [
