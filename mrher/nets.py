@@ -23,7 +23,9 @@ PRECISIONS = DOMAINS["precision"]
 LOW = torch.bfloat16
 # oneDNN builds a kernel for every new matrix shape (then caches it). Rows of inference calls
 # whose count varies (FR's rollouts, the relabeled share of a batch) are padded to a
-# multiple of this, so a run meets a few shapes, not hundreds.
+# multiple of this, so a run meets a few shapes, not hundreds. The fp32 emulation builds no
+# kernels, so there the padded rows would be work for nothing (and MKL's products of the real
+# rows are the same with or without them: docs/fast-path.md).
 ROW_BUCKET = 32
 
 
@@ -214,7 +216,7 @@ class MLP(nn.Sequential):
             params = self._masters if self.param_grads else [p.detach() for p in self._masters]
             return _LowPrecisionMLP.apply(x, self, *params)
         n = x.shape[0]
-        rows = n if n <= ROW_BUCKET else -(-n // ROW_BUCKET) * ROW_BUCKET
+        rows = n if n <= ROW_BUCKET or not NATIVE_BF16 else -(-n // ROW_BUCKET) * ROW_BUCKET
         h, low = _round(x), self.low
         if rows != n:
             h = torch.nn.functional.pad(h, (0, 0, 0, rows - n))

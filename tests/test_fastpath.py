@@ -109,6 +109,30 @@ def test_both_bf16_paths_compute_the_same_network_up_to_summation_order():
         nets.use_native_bf16(chosen)
 
 
+def test_emulated_inference_rows_do_not_depend_on_row_padding(monkeypatch):
+    # the emulation multiplies the rows it is given (no padding to ROW_BUCKET); its results
+    # must be those the padded calls gave, or runs resumed across the change would move
+    chosen = nets.NATIVE_BF16
+    torch.manual_seed(3)
+    try:
+        nets.use_native_bf16(False)
+        net = mlp(31, 4, 256, 3, "bf16")
+        shapes = []
+        monkeypatch.setattr(nets, "_linear_relu",
+                            lambda x, w, b: shapes.append(x.shape[0]) or
+                            nets._linear_relu_emulated(x, w, b))
+        with torch.no_grad():
+            for n in (1, 33, 50, 205, 256):
+                x = torch.randn(n, 31)
+                h = nets._round(torch.cat([x, torch.zeros(-n % nets.ROW_BUCKET, 31)]))
+                for i in range(0, len(net.low), 2):  # the hidden layers on padded rows
+                    h = nets._linear_relu_emulated(h, net.low[i], net.low[i + 1])
+                assert torch.equal(net(x), net[-1](h[:n]))
+        assert 33 in shapes and 205 in shapes
+    finally:
+        nets.use_native_bf16(chosen)
+
+
 def test_bf16_gradients_follow_the_fp32_ones():
     torch.manual_seed(1)
     net, ref = mlp(10, 3, 64, 3, "bf16"), mlp(10, 3, 64, 3, "fp32")
