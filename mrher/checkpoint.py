@@ -9,12 +9,16 @@ bytes and never rewritten: an epoch writes the chunks its episodes went to, and 
 of an in-flight run adds those, not the whole buffer again. Everything loads with
 `weights_only=True`: tensors and plain Python values only, never pickled code.
 
+The run directory's `.lock` is here too: `mrher train` holds it while it trains, and a sweep
+asks it whether a run is in training.
+
 This module knows files and formats, not runs: `Run.save`, `Run.load_state_dict` and
 `Run.from_dir` (mrher/train.py) use it.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 from pathlib import Path
@@ -22,7 +26,7 @@ from pathlib import Path
 import torch
 
 from mrher.buffer import chunk_digest
-from mrher.config import RESUME_FREE_FIELDS, Config
+from mrher.config import RESUME_FREE_FIELDS, Config, ConfigError
 
 # 1: the first format; 2: the replay buffer's arrays compressed (mrher/buffer.py); 3: the
 # buffer in chunk files of its own. All three load.
@@ -30,10 +34,37 @@ FORMAT = 3
 FORMATS = (1, 2, 3)
 FILE = "checkpoint.pt"
 CHUNKS = "checkpoint_buffer"  # the folder of the replay buffer's chunk files
+LOCK = ".lock"
 
 
 class CheckpointError(RuntimeError):
     """A missing, corrupt or mismatched checkpoint (never a silent restart)."""
+
+
+def lock(run_dir: Path):
+    """An exclusive lock on the run directory for this process's lifetime (released by the
+    OS even on SIGKILL): the same run never trains twice at once. Returns the open lock file,
+    to be kept open while training."""
+    f = open(run_dir / LOCK, "w")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise ConfigError(f"{run_dir} is being trained by another process") from None
+    return f
+
+
+def in_training(run_dir: Path) -> bool:
+    """Whether a process holds the run directory's lock now."""
+    if not (run_dir / LOCK).exists():
+        return False
+    with open(run_dir / LOCK) as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(f, fcntl.LOCK_UN)
+    return False
 
 
 def _replace(path: Path, obj: object) -> None:

@@ -90,20 +90,6 @@ def _typed(name: str, kind: type):
     return parse
 
 
-def _lock(run_dir: Path):
-    """An exclusive lock on the run directory for this process's lifetime (released by the
-    OS even on SIGKILL): the same run never trains twice at once."""
-    import fcntl
-
-    f = open(run_dir / ".lock", "w")
-    try:
-        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        f.close()
-        raise ConfigError(f"{run_dir} is being trained by another process") from None
-    return f
-
-
 def _note_emulated_bf16(precision: str) -> None:
     from mrher import nets
 
@@ -122,7 +108,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
     if args.resume:
         run_dir = Path(args.resume)
         checkpoint.load_config(run_dir)  # a clear error before the lock for a non-run dir
-        lock = _lock(run_dir)
+        lock = checkpoint.lock(run_dir)
         changed = [k for k, v in overrides.items()
                    if v is not None and k not in RESUME_FREE_FIELDS]
         if changed:
@@ -136,7 +122,7 @@ def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
         cfg = resolve(overrides)
         run_dir = Path(args.out or f"runs/{cfg.algo}/{cfg.env}/seed{cfg.seed}")
         run_dir.mkdir(parents=True, exist_ok=True)
-        lock = _lock(run_dir)
+        lock = checkpoint.lock(run_dir)
         if (run_dir / checkpoint.FILE).exists():
             raise ConfigError(f"{run_dir} already holds a run; continue it with "
                               f"--resume {run_dir}, or pick another --out")

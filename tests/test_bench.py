@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mrher import checkpoint
 from mrher.bench import specs, sweep
 from mrher.bench.table import Curves, bootstrap_steps, cell, per_seed, steps_to, steps_to_holding
 from mrher.cli import main
@@ -504,6 +505,20 @@ def test_a_dry_run_tells_a_run_to_resume_from_one_to_start(tmp_path):
     cfg.write_text(json.dumps({**json.loads(cfg.read_text()), "epochs": 5}))
     assert (job.run_dir(tmp_path) / "checkpoint.pt").exists()
     assert sweep.state(job, tmp_path) == "resumes at epoch 2 of 5"
+
+
+def test_a_sweep_leaves_a_run_in_training_to_the_process_training_it(tmp_path):
+    job = specs.smoke((0,))[0]
+    sweep.run_local([job], tmp_path, 1, lambda j, w: None)
+    cfg = job.run_dir(tmp_path) / "config.json"  # 2 of 5 epochs done
+    cfg.write_text(json.dumps({**json.loads(cfg.read_text()), "epochs": 5}))
+    rows = (job.run_dir(tmp_path) / "progress.csv").read_text()
+    with checkpoint.lock(job.run_dir(tmp_path)):  # as a `mrher train` of another sweep holds it
+        assert sweep.state(job, tmp_path) == ("in training by another process, at epoch 2 "
+                                              "of 5")
+        assert sweep.execute(job, tmp_path) == (job, "in training by another process, skipped")
+    assert (job.run_dir(tmp_path) / "progress.csv").read_text() == rows
+    assert sweep.state(job, tmp_path) == "resumes at epoch 2 of 5"  # the lock is released
 
 
 def test_the_readmes_two_cube_command_is_the_multi_sweeps_job():

@@ -3,7 +3,8 @@
 Each job runs `mrher train` in its own process, so runs share nothing but the disk. A job is
 skipped when its run is complete and resumed when it has a checkpoint; `mrher train` holds an
 exclusive lock on its run directory, so the same run never trains twice at once, whichever
-sweep (or person) started it.
+sweep (or person) started it; a sweep skips a run whose lock another process holds, so two
+sweeps over overlapping grids share the work.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from datetime import datetime
 from pathlib import Path
 
 from mrher.bench.specs import Job
-from mrher.checkpoint import load_config
+from mrher.checkpoint import in_training, load_config
 from mrher.config import RESUME_FREE_FIELDS, Config, flag, resolve
 
 
@@ -81,14 +82,18 @@ def config_mismatch(job: Job, root: Path) -> list[str]:
 
 
 def state(job: Job, root: Path) -> str:
-    """`complete`, `resumes at epoch k of n` (a checkpoint in its directory), `to run`, or
-    why the job's directory holds another run (dry runs)."""
+    """`complete`, `in training by another process` (its lock is held), `resumes at epoch k
+    of n` (a checkpoint in its directory), `to run`, or why the job's directory holds
+    another run (dry runs)."""
     differs = config_mismatch(job, root)
     if differs:
         return f"another config in its directory ({', '.join(differs)})"
     run_dir = job.run_dir(root)
     if is_complete(run_dir):
         return "complete"
+    if in_training(run_dir):
+        return (f"in training by another process, at epoch {completed_epochs(run_dir)} of "
+                f"{planned_epochs(run_dir)}")
     if (run_dir / "checkpoint.pt").exists():
         return f"resumes at epoch {completed_epochs(run_dir)} of {planned_epochs(run_dir)}"
     return "to run"
@@ -104,6 +109,8 @@ def execute(job: Job, root: Path, stop_by: float | None = None) -> tuple[Job, st
                      f"({', '.join(differs)}); move it away or change the spec")
     if is_complete(run_dir):
         return job, "complete, skipped"
+    if in_training(run_dir):  # another sweep's (or person's) run: theirs to finish
+        return job, "in training by another process, skipped"
     if (run_dir / "checkpoint.pt").exists():
         argv, what = ["train", "--resume", str(run_dir), "--no-progress"], "resumed"
     else:
