@@ -95,8 +95,8 @@ def _note_emulated_bf16(precision: str) -> None:
 
     if precision == "bf16" and not nets.NATIVE_BF16:
         print("note: this CPU has no bf16 multiply (no avx512_bf16 or AMX), so bf16 is "
-              "emulated in fp32, no faster than --precision fp32 here; it keeps the numerics "
-              "of the committed bf16 results (docs/fast-path.md)")
+              "emulated in fp32, no faster than --precision fp32 here and up to 1.3x slower; "
+              "it keeps the numerics of the committed bf16 results (docs/fast-path.md)")
 
 
 def cmd_train(args: argparse.Namespace, argv: list[str]) -> int:
