@@ -118,10 +118,10 @@ def test_emulated_inference_rows_do_not_depend_on_row_padding(monkeypatch):
         nets.use_native_bf16(False)
         net = mlp(31, 4, 256, 3, "bf16")
         shapes = []
-        monkeypatch.setattr(nets, "_linear_relu",
-                            lambda x, w, b: shapes.append(x.shape[0]) or
-                            nets._linear_relu_emulated(x, w, b))
-        with torch.no_grad():
+        # undone before the finally restores the CPU's path, not after it
+        with monkeypatch.context() as m, torch.no_grad():
+            m.setattr(nets, "_linear_relu", lambda x, w, b: shapes.append(x.shape[0]) or
+                      nets._linear_relu_emulated(x, w, b))
             for n in (1, 33, 50, 205, 256):
                 x = torch.randn(n, 31)
                 h = nets._round(torch.cat([x, torch.zeros(-n % nets.ROW_BUCKET, 31)]))
