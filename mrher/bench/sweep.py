@@ -42,6 +42,11 @@ def planned_epochs(run_dir: Path) -> int | None:
     return json.loads(cfg.read_text())["epochs"] if cfg.exists() else None
 
 
+def at_epoch(run_dir: Path) -> str:
+    """`epoch k of n`: where the run in `run_dir` stands, for the sweep's reports."""
+    return f"epoch {completed_epochs(run_dir)} of {planned_epochs(run_dir)}"
+
+
 def is_complete(run_dir: Path) -> bool:
     epochs = planned_epochs(run_dir)
     return epochs is not None and completed_epochs(run_dir) >= epochs
@@ -92,10 +97,9 @@ def state(job: Job, root: Path) -> str:
     if is_complete(run_dir):
         return "complete"
     if in_training(run_dir):
-        return (f"in training by another process, at epoch {completed_epochs(run_dir)} of "
-                f"{planned_epochs(run_dir)}")
+        return f"in training by another process, at {at_epoch(run_dir)}"
     if (run_dir / "checkpoint.pt").exists():
-        return f"resumes at epoch {completed_epochs(run_dir)} of {planned_epochs(run_dir)}"
+        return f"resumes at {at_epoch(run_dir)}"
     return "to run"
 
 
@@ -126,8 +130,7 @@ def execute(job: Job, root: Path, stop_by: float | None = None) -> tuple[Job, st
     if code == 3:  # mrher.cli.DIVERGED: its last good checkpoint is kept
         return job, "diverged (exit 3): resume it with a changed config or leave it"
     if code == 4:  # mrher.cli.STOPPED
-        return job, (f"stopped by --stop-by at epoch {completed_epochs(run_dir)} of "
-                     f"{planned_epochs(run_dir)}; the sweep resumes it")
+        return job, f"stopped by --stop-by at {at_epoch(run_dir)}; the sweep resumes it"
     if code != 0:
         tail = (run_dir / "train.log").read_text().strip().splitlines()[-1:]
         return job, f"failed (exit {code}): {tail[0] if tail else ''}"
