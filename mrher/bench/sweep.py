@@ -24,7 +24,7 @@ from datetime import datetime
 from pathlib import Path
 
 from mrher.bench.specs import Job
-from mrher.checkpoint import in_training, load_config
+from mrher.checkpoint import FILE, in_training, load_config
 from mrher.config import RESUME_FREE_FIELDS, Config, flag, resolve
 
 
@@ -98,7 +98,7 @@ def state(job: Job, root: Path) -> str:
         return "complete"
     if in_training(run_dir):
         return f"in training by another process, at {at_epoch(run_dir)}"
-    if (run_dir / "checkpoint.pt").exists():
+    if (run_dir / FILE).exists():
         return f"resumes at {at_epoch(run_dir)}"
     return "to run"
 
@@ -115,7 +115,7 @@ def execute(job: Job, root: Path, stop_by: float | None = None) -> tuple[Job, st
         return job, "complete, skipped"
     if in_training(run_dir):  # another sweep's (or person's) run: theirs to finish
         return job, "in training by another process, skipped"
-    if (run_dir / "checkpoint.pt").exists():
+    if (run_dir / FILE).exists():
         argv, what = ["train", "--resume", str(run_dir), "--no-progress"], "resumed"
     else:
         argv, what = job.argv(root), "trained"
