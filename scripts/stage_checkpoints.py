@@ -1,14 +1,18 @@
 """Stage the checkpoints of the runs under results/ for a session's closing commit:
 
-    python scripts/stage_checkpoints.py [--dry-run] [RUN_DIR ...]
+    python scripts/stage_checkpoints.py [--dry-run] [--untrack-complete] [RUN_DIR ...]
 
 A run in flight (a checkpoint, and fewer rows in progress.csv than its config's epochs) gets
 its `checkpoint.pt` and `checkpoint_buffer/` staged (`git add -f`: both are ignored
-otherwise); a complete run's tracked checkpoint is untracked (`git rm --cached`: the files
-stay on disk). Without RUN_DIRs, every run under results/. A run may be writing a checkpoint
-while it is staged, so the staged checkpoint.pt is read back and must name exactly the staged
-chunk files; if not, that run is staged again. Then commit, and check the totals with
-`python scripts/submission_size.py BASE` before the session stops.
+otherwise). A complete run whose checkpoint is tracked gets its final checkpoint staged the
+same way, so the committed checkpoint matches the committed progress.csv; an untracked one is
+left alone. Untracking a complete run's checkpoint (`--untrack-complete`, `git rm --cached`:
+the files stay on disk) shrinks no clone, since history keeps every version, but its deletion
+counts against the submission's diff cap as much as adding the files did. Without RUN_DIRs,
+every run under results/. A run may be writing a checkpoint while it is staged, so the staged
+checkpoint.pt is read back and must name exactly the staged chunk files; if not, that run is
+staged again. Then commit, and check the totals with `python scripts/submission_size.py BASE`
+before the session stops.
 """
 
 from __future__ import annotations
@@ -60,6 +64,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="*", type=Path)
     ap.add_argument("--dry-run", action="store_true", help="say what would be staged")
+    ap.add_argument("--untrack-complete", action="store_true",
+                    help="untrack a complete run's tracked checkpoint instead of staging it")
     args = ap.parse_args()
     runs = args.runs or sorted(p.parent for p in Path("results").rglob(checkpoint.FILE))
     for run_dir in runs:
@@ -68,10 +74,14 @@ def main() -> int:
             return 2
         if is_complete(run_dir):
             files = tracked(run_dir / checkpoint.FILE) + tracked(run_dir / checkpoint.CHUNKS)
-            if files:
+            if files and args.untrack_complete:
                 print(f"untrack (complete): {run_dir}")
                 if not args.dry_run:
                     git("rm", "-r", "-q", "--cached", "--", *files)
+            elif files:
+                print(f"stage (complete, final checkpoint): {run_dir}")
+                if not args.dry_run:
+                    stage(run_dir)
         else:
             print(f"stage (in flight): {run_dir}")
             if not args.dry_run:

@@ -2,40 +2,77 @@
 
     python scripts/submission_size.py BASE      # BASE: the commit this session started from
 
-A submission may pack to at most 512 MiB and its commits' diffs, added up, to at most 256 MiB,
-every version of a file counted (a checkpoint committed three times counts three times). A
-session over either cap loses everything it committed, its runs among them, so check before
-committing another in-flight checkpoint. The diff total here counts each changed file's new
-version whole (a deleted file its old one): an upper bound on a text diff, and what a binary
-file costs.
+A submission may pack to at most 512 MiB and its commits' diffs, added up as text, to at most
+256 MiB, every version of a file counted (a checkpoint committed three times counts three
+times). A session over either cap loses everything it committed, its runs among them, so check
+before committing another in-flight checkpoint.
+
+The diff total adds up each commit's diff against its parent as text: text files as git prints
+them, and each binary file as git's binary patch of the version it writes (its deflated bytes
+in base85, a 67-character line per 52 bytes), so a checkpoint costs up to 1.29 times its size
+(1.2 for the checkpoints committed so far), not its size: counting file sizes let a session
+pass this check at 220 MiB of files and be refused. Only the forward patch is counted (`git
+diff --binary` also prints a reverse one): that count is 212 MiB for a submission that landed
+(base 6b62d8a), where the doubled one is 259 MiB. The largest files listed are the blobs' own
+sizes, a guide to what to leave out. A warning is printed past 90% of either cap.
 """
 
 from __future__ import annotations
 
 import subprocess
 import sys
+import zlib
 
 PACK_CAP, DIFF_CAP = 512 * 2**20, 256 * 2**20
+WARN_AT = 0.9
 
 
 def git(*args: str, stdin: bytes | None = None) -> bytes:
     return subprocess.run(["git", *args], input=stdin, capture_output=True, check=True).stdout
 
 
-def changed_blob_bytes(base: str) -> tuple[int, list[tuple[int, str, str]]]:
-    """Sum over the commits in BASE..HEAD of the sizes of the blobs each one writes."""
+def commits_since(base: str) -> list[str]:
+    return git("rev-list", "--reverse", f"{base}..HEAD").decode().split()
+
+
+def binary_patch_bytes(blob: bytes) -> int:
+    """Bytes of git's binary patch of a file: its deflated bytes in base85, 52 bytes to a line
+    of 67 characters (a length character, 65 digits, a newline)."""
+    packed = len(zlib.compress(blob))
+    return -(-packed // 52) * 67
+
+
+def diff_text_bytes(commit: str) -> int:
+    """Bytes of COMMIT's diff against its first parent as text: the text files' diff as git
+    prints it, each binary file as the forward binary patch of the version it writes (of the
+    old version for a deletion)."""
+    text = len(git("diff", "--no-color", "--no-ext-diff", f"{commit}^", commit))
+    numstat = git("diff", "--numstat", "-z", "--no-renames", f"{commit}^", commit).decode()
+    binary = [f.split("\t", 2)[2] for f in numstat.split("\0") if f.startswith("-\t-\t")]
+    for path in binary:
+        try:
+            blob = git("show", f"{commit}:{path}")
+        except subprocess.CalledProcessError:  # deleted here: its old version is sent
+            blob = git("show", f"{commit}^:{path}")
+        text += binary_patch_bytes(blob)
+    return text
+
+
+def changed_blobs(commits: list[str]) -> list[tuple[int, str, str]]:
+    """(size, commit, path) of every blob the commits write (a deletion: the old blob)."""
     changes = []  # (blob, commit, path)
-    for commit in git("rev-list", "--reverse", f"{base}..HEAD").decode().split():
+    for commit in commits:
         raw = git("diff-tree", "-r", "--no-commit-id", "--raw", "-z", f"{commit}^", commit)
         fields = raw.decode().split("\0")
         for meta, path in zip(fields[0::2], fields[1::2], strict=False):
             _, _, old, new, status = meta.lstrip(":").split()
             changes.append((old if status.startswith("D") else new, commit[:7], path))
+    if not changes:
+        return []
     # one cat-file for every blob's size, not a process per file
     sizes = git("cat-file", "--batch-check=%(objectsize)",
                 stdin="".join(f"{b}\n" for b, _, _ in changes).encode()).decode().split()
-    rows = [(int(n), c, p) for n, (_, c, p) in zip(sizes, changes, strict=True)]
-    return sum(n for n, _, _ in rows), rows
+    return [(int(n), c, p) for n, (_, c, p) in zip(sizes, changes, strict=True)]
 
 
 def packed_bytes(base: str) -> int:
@@ -53,15 +90,22 @@ def main() -> int:
     except subprocess.CalledProcessError:
         print(f"error: BASE {base!r} is not a commit", file=sys.stderr)
         return 2
-    diffs, rows = changed_blob_bytes(base)
+    commits = commits_since(base)
+    rows = changed_blobs(commits)
+    diffs = sum(diff_text_bytes(c) for c in commits)
+    files = sum(n for n, _, _ in rows)
     packed = packed_bytes(base)
     for size, commit, path in sorted(rows, reverse=True)[:10]:
         print(f"{size / 2**20:8.1f} MiB  {commit}  {path}")
-    print(f"diffs {diffs / 2**20:.1f} MiB of {DIFF_CAP / 2**20:.0f}; "
+    print(f"diffs {diffs / 2**20:.1f} MiB of {DIFF_CAP / 2**20:.0f} "
+          f"(the files themselves: {files / 2**20:.1f} MiB); "
           f"packed {packed / 2**20:.1f} MiB of {PACK_CAP / 2**20:.0f}")
     over = diffs > DIFF_CAP or packed > PACK_CAP
     if over:
         print("OVER THE CAP: this submission would be refused whole", file=sys.stderr)
+    elif diffs > WARN_AT * DIFF_CAP or packed > WARN_AT * PACK_CAP:
+        print(f"warning: past {WARN_AT:.0%} of a cap; commit no more checkpoints",
+              file=sys.stderr)
     return 1 if over else 0
 
 
