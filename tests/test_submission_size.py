@@ -1,5 +1,6 @@
 """scripts/submission_size.py on a throwaway repository: every committed version of a file
-counts, as the submission cap counts it (a binary file as git's binary patch), and a bad BASE is one line and exit code 2."""
+counts, as the submission cap counts it (a binary file as git's binary patch), and a bad BASE
+is one line and exit code 2; scripts/stage_checkpoints.py stages what a closing commit needs."""
 
 from __future__ import annotations
 
