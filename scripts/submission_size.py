@@ -42,37 +42,37 @@ def binary_patch_bytes(blob: bytes) -> int:
     return -(-packed // 52) * 67
 
 
-def diff_text_bytes(commit: str) -> int:
-    """Bytes of COMMIT's diff against its first parent as text: the text files' diff as git
-    prints it, each binary file as the forward binary patch of the version it writes (of the
-    old version for a deletion)."""
-    text = len(git("diff", "--no-color", "--no-ext-diff", f"{commit}^", commit))
-    numstat = git("diff", "--numstat", "-z", "--no-renames", f"{commit}^", commit).decode()
-    binary = [f.split("\t", 2)[2] for f in numstat.split("\0") if f.startswith("-\t-\t")]
-    for path in binary:
-        try:
-            blob = git("show", f"{commit}:{path}")
-        except subprocess.CalledProcessError:  # deleted here: its old version is sent
-            blob = git("show", f"{commit}^:{path}")
-        text += binary_patch_bytes(blob)
-    return text
-
-
-def changed_blobs(commits: list[str]) -> list[tuple[int, str, str]]:
-    """(size, commit, path) of every blob the commits write (a deletion: the old blob)."""
-    changes = []  # (blob, commit, path)
+def changes(commits: list[str]) -> list[tuple[str, str, str]]:
+    """(blob, commit, path) of every file each commit writes; for a deletion the old blob,
+    which is what its diff sends."""
+    rows = []
     for commit in commits:
         raw = git("diff-tree", "-r", "--no-commit-id", "--raw", "-z", f"{commit}^", commit)
         fields = raw.decode().split("\0")
         for meta, path in zip(fields[0::2], fields[1::2], strict=False):
             _, _, old, new, status = meta.lstrip(":").split()
-            changes.append((old if status.startswith("D") else new, commit[:7], path))
-    if not changes:
+            rows.append((old if status.startswith("D") else new, commit, path))
+    return rows
+
+
+def blob_sizes(blobs: list[str]) -> list[int]:
+    """The blobs' sizes, from one cat-file for all of them, not a process per file."""
+    if not blobs:
         return []
-    # one cat-file for every blob's size, not a process per file
-    sizes = git("cat-file", "--batch-check=%(objectsize)",
-                stdin="".join(f"{b}\n" for b, _, _ in changes).encode()).decode().split()
-    return [(int(n), c, p) for n, (_, c, p) in zip(sizes, changes, strict=True)]
+    listing = "".join(f"{b}\n" for b in blobs).encode()
+    out = git("cat-file", "--batch-check=%(objectsize)", stdin=listing)
+    return [int(n) for n in out.decode().split()]
+
+
+def diff_text_bytes(commit: str, blobs: dict[str, str]) -> int:
+    """Bytes of COMMIT's diff against its first parent as text: the text files' diff as git
+    prints it, each binary file as the forward binary patch of the blob it sends (`blobs`:
+    path -> blob, from `changes`)."""
+    text = len(git("diff", "--no-color", "--no-ext-diff", "--no-renames", f"{commit}^", commit))
+    numstat = git("diff", "--numstat", "-z", "--no-renames", f"{commit}^", commit).decode()
+    binary = [f.split("\t", 2)[2] for f in numstat.split("\0") if f.startswith("-\t-\t")]
+    return text + sum(binary_patch_bytes(git("cat-file", "blob", blobs[path]))
+                      for path in binary)
 
 
 def packed_bytes(base: str) -> int:
@@ -91,8 +91,13 @@ def main() -> int:
         print(f"error: BASE {base!r} is not a commit", file=sys.stderr)
         return 2
     commits = commits_since(base)
-    rows = changed_blobs(commits)
-    diffs = sum(diff_text_bytes(c) for c in commits)
+    written = changes(commits)
+    sent: dict[str, dict[str, str]] = {c: {} for c in commits}  # commit -> path -> blob
+    for blob, commit, path in written:
+        sent[commit][path] = blob
+    diffs = sum(diff_text_bytes(c, sent[c]) for c in commits)
+    rows = [(n, c[:7], p) for n, (_, c, p) in zip(blob_sizes([b for b, _, _ in written]),
+                                                   written, strict=True)]
     files = sum(n for n, _, _ in rows)
     packed = packed_bytes(base)
     for size, commit, path in sorted(rows, reverse=True)[:10]:
