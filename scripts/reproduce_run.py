@@ -73,9 +73,9 @@ def main() -> int:
     record = args.run_dir / "versions.json"
     made_on = json.loads(record.read_text()).get("cpu") if record.exists() else None
     here = provenance.cpu()
-    if not same and made_on != here:
+    if not same and not args.against and made_on != here:
         # another kind of CPU (AVX2, AVX-512, AMX) runs other matrix kernels, summing in
-        # another order
+        # another order; with --against nothing ran here, so this machine says nothing
         print(f"note: the run was made on {made_on or 'a CPU its versions.json does not name'}"
               f" and reproduced on {here}; bit-for-bit agreement is expected only on the same"
               " kind of CPU")
