@@ -15,6 +15,12 @@ pass this check at 220 MiB of files and be refused. Only the forward patch is co
 diff --binary` also prints a reverse one): that count is 212 MiB for a submission that landed
 (base 6b62d8a), where the doubled one is 259 MiB. The largest files listed are the blobs' own
 sizes, a guide to what to leave out. A warning is printed past 90% of either cap.
+
+The forward count is a lower bound, not the cap's own measure: the submission of 2026-12-25
+(morning) was refused for its size at 228 MiB by it (89%). So the total of git's own `diff
+--binary` text, reverse hunks included (a replaced or deleted binary file's old version sent
+back), is printed beside it as an upper bound, and the warning also fires when that bound
+passes 90% of the cap: below that, a submission is under the cap by either reading.
 """
 
 from __future__ import annotations
@@ -75,6 +81,12 @@ def diff_text_bytes(commit: str, blobs: dict[str, str]) -> int:
                       for path in binary)
 
 
+def git_binary_diff_bytes(commit: str) -> int:
+    """Bytes of COMMIT's diff as `git diff --binary` prints it: forward and reverse hunks."""
+    return len(git("diff", "--binary", "--no-color", "--no-ext-diff", "--no-renames",
+                   f"{commit}^", commit))
+
+
 def packed_bytes(base: str) -> int:
     objects = git("rev-list", "--objects", f"{base}..HEAD")
     return len(git("pack-objects", "--stdout", "-q", stdin=objects))
@@ -96,6 +108,7 @@ def main() -> int:
     for blob, commit, path in written:
         sent[commit][path] = blob
     diffs = sum(diff_text_bytes(c, sent[c]) for c in commits)
+    both_ways = sum(git_binary_diff_bytes(c) for c in commits)
     rows = [(n, c[:7], p) for n, (_, c, p) in zip(blob_sizes([b for b, _, _ in written]),
                                                    written, strict=True)]
     files = sum(n for n, _, _ in rows)
@@ -103,12 +116,13 @@ def main() -> int:
     for size, commit, path in sorted(rows, reverse=True)[:10]:
         print(f"{size / 2**20:8.1f} MiB  {commit}  {path}")
     print(f"diffs {diffs / 2**20:.1f} MiB of {DIFF_CAP / 2**20:.0f} "
-          f"(the files themselves: {files / 2**20:.1f} MiB); "
+          f"(the files themselves: {files / 2**20:.1f} MiB; git's --binary text, reverse "
+          f"hunks included: {both_ways / 2**20:.1f} MiB); "
           f"packed {packed / 2**20:.1f} MiB of {PACK_CAP / 2**20:.0f}")
     over = diffs > DIFF_CAP or packed > PACK_CAP
     if over:
         print("OVER THE CAP: this submission would be refused whole", file=sys.stderr)
-    elif diffs > WARN_AT * DIFF_CAP or packed > WARN_AT * PACK_CAP:
+    elif max(diffs, both_ways) > WARN_AT * DIFF_CAP or packed > WARN_AT * PACK_CAP:
         print(f"warning: past {WARN_AT:.0%} of a cap; commit no more checkpoints",
               file=sys.stderr)
     return 1 if over else 0

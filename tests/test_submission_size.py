@@ -40,7 +40,11 @@ def test_every_version_of_a_file_counts_and_a_deletion_counts_its_old_version(tm
     # of its deflated bytes (random bytes do not deflate), 67 characters per 52 bytes
     diffs = float(out.stdout.split("diffs ")[1].split(" MiB")[0])
     assert 4.0 * 66 / 52 < diffs < 4.0 * 68 / 52
-    assert "(the files themselves: 4.0 MiB)" in out.stdout
+    assert "(the files themselves: 4.0 MiB;" in out.stdout
+    # git's own text sends the three versions forward and, backward, the two that later
+    # commits replace and the one deleted: six binary patches of 1 MiB each
+    both = float(out.stdout.split("reverse hunks included: ")[1].split(" MiB")[0])
+    assert 6.0 * 66 / 52 < both < 6.0 * 68 / 52
     packed = float(out.stdout.split("packed ")[1].split(" MiB")[0])
     assert 2.9 < packed < 3.2  # random bytes do not compress: the three versions' blobs
 
